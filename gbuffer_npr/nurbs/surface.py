@@ -1,0 +1,470 @@
+"""Rational tensor-product B-spline (NURBS) surfaces, vectorised over parameter arrays.
+
+S(u, v) = sum_ij N_i,p(u) N_j,q(v) w_ij P_ij / sum_ij N_i,p(u) N_j,q(v) w_ij
+(CONTRACT section 1; Piegl & Tiller ch. 4).  `control_points[i][j]` is P_ij, i along u.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import InputError
+from .basis import basis_ders, basis_matrix, find_span, greville, multiplicities
+
+
+def _fail(where: str, msg: str):
+    raise InputError(f"{where}: {msg}" if where else msg)
+
+
+def _check_knots(knots, degree: int, n_ctrl: int, name: str, where: str) -> np.ndarray:
+    try:
+        k = np.asarray(knots, dtype=np.float64)
+    except (TypeError, ValueError):
+        _fail(where, f"{name} must be a list of numbers")
+    if k.ndim != 1:
+        _fail(where, f"{name} must be a flat list of numbers, got shape {k.shape}")
+    want = n_ctrl + degree + 1
+    if k.shape[0] != want:
+        _fail(where, f"{name} has {k.shape[0]} knots, want {want} (control points {n_ctrl} + degree {degree} + 1)")
+    if not np.all(np.isfinite(k)):
+        _fail(where, f"{name} contains NaN or infinite values")
+    if np.any(np.diff(k) < 0):
+        i = int(np.nonzero(np.diff(k) < 0)[0][0])
+        _fail(where, f"{name} is not non-decreasing (knot {i + 1} = {k[i + 1]!r} < knot {i} = {k[i]!r})")
+    lo, hi = k[degree], k[n_ctrl]
+    if not hi > lo:
+        _fail(where, f"{name} has an empty domain [{lo!r}, {hi!r}]")
+    vals, counts = np.unique(k, return_counts=True)
+    if np.any(counts > degree + 1):
+        v = vals[np.argmax(counts)]
+        _fail(where, f"{name}: knot {v!r} has multiplicity {counts.max()}, more than degree + 1 = {degree + 1}")
+    inner = (vals > lo) & (vals < hi)
+    if np.any(counts[inner] > degree):
+        v = vals[inner][np.argmax(counts[inner])]
+        _fail(where, f"{name}: interior knot {v!r} has multiplicity above the degree {degree} (the surface would break apart)")
+    return k
+
+
+@dataclass(frozen=True, eq=False)
+class NurbsCurve:
+    """A rational B-spline curve (used for surface boundaries and isolines)."""
+
+    degree: int
+    knots: np.ndarray
+    control_points: np.ndarray  # (n, 3)
+    weights: np.ndarray  # (n,)
+
+    def evaluate(self, t) -> np.ndarray:
+        t = np.asarray(t, dtype=np.float64)
+        shape = t.shape
+        n = self.control_points.shape[0]
+        B = basis_matrix(self.knots, self.degree, n, t.ravel())[0]
+        Pw = np.concatenate([self.control_points * self.weights[:, None], self.weights[:, None]], axis=1)
+        H = B @ Pw
+        return (H[:, :3] / H[:, 3:]).reshape(*shape, 3)
+
+    @property
+    def domain(self) -> tuple[float, float]:
+        return float(self.knots[self.degree]), float(self.knots[self.control_points.shape[0]])
+
+
+class NurbsSurface:
+    """A rational tensor-product B-spline surface of any degree and knot domain.
+
+    Parameters
+    ----------
+    degree_u, degree_v : int
+        Degrees (>= 1).
+    knots_u, knots_v : array_like
+        Knot vectors, ``len(knots_u) == n_u + degree_u + 1``; clamped or not, any range.
+    control_points : array_like, shape (n_u, n_v, 3)
+        P_ij, the first index along u.
+    weights : array_like, shape (n_u, n_v), optional
+        Positive weights (default all 1).
+    where : str, optional
+        Prefix for error messages (file, part, surface).
+
+    Examples
+    --------
+    >>> s = NurbsSurface(1, 1, [0, 0, 1, 1], [0, 0, 1, 1], [[[0, 0, 0], [0, 1, 0]], [[1, 0, 0], [1, 1, 0]]])
+    >>> s.evaluate(np.array([0.5]), np.array([0.5]))
+    array([[0.5, 0.5, 0. ]])
+    """
+
+    def __init__(self, degree_u, degree_v, knots_u, knots_v, control_points, weights=None, where: str = ""):
+        self.where = where
+        for name, d in (("degree_u", degree_u), ("degree_v", degree_v)):
+            if isinstance(d, bool) or not isinstance(d, (int, np.integer)):
+                if not (isinstance(d, float) and d.is_integer()):
+                    _fail(where, f"{name} must be an integer, got {d!r}")
+            if int(d) < 1:
+                _fail(where, f"{name} must be >= 1, got {d!r}")
+            if int(d) > 32:
+                _fail(where, f"{name} = {d!r} is above the supported maximum 32")
+        p, q = int(degree_u), int(degree_v)
+        try:
+            P = np.asarray(control_points, dtype=np.float64)
+        except (TypeError, ValueError):
+            _fail(where, "control_points must be an n_u x n_v grid of [x, y, z] points (ragged or non-numeric)")
+        if P.ndim != 3 or P.shape[2] != 3:
+            _fail(where, f"control_points must have shape (n_u, n_v, 3), got {P.shape}")
+        nu, nv = P.shape[:2]
+        if nu < p + 1 or nv < q + 1:
+            _fail(where, f"control_points grid {nu} x {nv} is too small for degrees ({p}, {q}): need at least {p + 1} x {q + 1}")
+        if not np.all(np.isfinite(P)):
+            _fail(where, "control_points contain NaN or infinite values")
+        if weights is None:
+            W = np.ones((nu, nv))
+        else:
+            try:
+                W = np.asarray(weights, dtype=np.float64)
+            except (TypeError, ValueError):
+                _fail(where, "weights must be an n_u x n_v grid of numbers (ragged or non-numeric)")
+            if W.shape != (nu, nv):
+                _fail(where, f"weights must have shape ({nu}, {nv}) like control_points, got {W.shape}")
+            if not np.all(np.isfinite(W)):
+                _fail(where, "weights contain NaN or infinite values")
+            if np.any(W <= 0):
+                i, j = np.argwhere(W <= 0)[0]
+                _fail(where, f"weights must be > 0, weight [{i}][{j}] is {W[i, j]!r}")
+        self.degree_u, self.degree_v = p, q
+        self.knots_u = _check_knots(knots_u, p, nu, "knots_u", where)
+        self.knots_v = _check_knots(knots_v, q, nv, "knots_v", where)
+        self.control_points = P
+        self.weights = W
+        self.Pw = np.concatenate([P * W[..., None], W[..., None]], axis=2)  # homogeneous (nu, nv, 4)
+
+    # ------------------------------------------------------------------ basic facts
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.control_points.shape[:2]
+
+    @property
+    def domain(self) -> tuple[tuple[float, float], tuple[float, float]]:
+        nu, nv = self.shape
+        return ((float(self.knots_u[self.degree_u]), float(self.knots_u[nu])),
+                (float(self.knots_v[self.degree_v]), float(self.knots_v[nv])))
+
+    @property
+    def is_rational(self) -> bool:
+        return bool(np.ptp(self.weights) > 0)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """Axis-aligned box of the control points (contains the surface: convex hull property)."""
+        P = self.control_points.reshape(-1, 3)
+        return P.min(axis=0), P.max(axis=0)
+
+    def greville_u(self) -> np.ndarray:
+        return greville(self.knots_u, self.degree_u, self.shape[0])
+
+    def greville_v(self) -> np.ndarray:
+        return greville(self.knots_v, self.degree_v, self.shape[1])
+
+    def interior_knots(self, direction: str) -> tuple[np.ndarray, np.ndarray]:
+        """Distinct interior knots of 'u' or 'v' and their multiplicities."""
+        (u0, u1), (v0, v1) = self.domain
+        if direction == "u":
+            return multiplicities(self.knots_u, u0, u1)
+        return multiplicities(self.knots_v, v0, v1)
+
+    def c0_isolines(self, direction: str) -> np.ndarray:
+        """Interior knots of multiplicity >= degree (where the surface may be only C0)."""
+        vals, counts = self.interior_knots(direction)
+        deg = self.degree_u if direction == "u" else self.degree_v
+        return vals[counts >= deg]
+
+    # ------------------------------------------------------------------ evaluation
+    # Internally arrays are component-first, (3 or 4, ...): contiguous per component, so
+    # products, crosses and norms stream through memory.
+    def _homog_scattered(self, u, v, order):
+        """Homogeneous derivatives A^(k,l), k + l <= order, at scattered points: dict -> (4, N)."""
+        p, q = self.degree_u, self.degree_v
+        nu, nv = self.shape
+        su = find_span(self.knots_u, p, nu, u)
+        sv = find_span(self.knots_v, q, nv, v)
+        Du = basis_ders(self.knots_u, p, su, u, order)  # (k, a, N)
+        Dv = basis_ders(self.knots_v, q, sv, v, order)
+        iu = su[:, None] - p + np.arange(p + 1)[None, :]
+        iv = sv[:, None] - q + np.arange(q + 1)[None, :]
+        G = self._Pw_cf[:, iu[:, :, None], iv[:, None, :]]  # (4, N, p+1, q+1)
+        out = {}
+        for k in range(order + 1):
+            T = np.einsum("an,cnab->cnb", Du[k], G, optimize=True)
+            for l in range(order + 1 - k):
+                out[k, l] = np.einsum("bn,cnb->cn", Dv[l], T, optimize=True)
+        return out
+
+    def _homog_grid(self, us, vs, order):
+        """Homogeneous derivatives on the tensor grid us x vs: dict -> (4, len(us), len(vs))."""
+        nu, nv = self.shape
+        Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, order)
+        Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, order)
+        out = {}
+        for k in range(order + 1):
+            T = np.matmul(Bu[k], self._Pw_cf)  # (4, Nu, nv)
+            for l in range(order + 1 - k):
+                out[k, l] = np.matmul(T, Bv[l].T)  # (4, Nu, Nv)
+        return out
+
+    @property
+    def _Pw_cf(self):
+        cf = getattr(self, "_pw_cf_cache", None)
+        if cf is None:
+            cf = np.ascontiguousarray(np.moveaxis(self.Pw, -1, 0))
+            self._pw_cf_cache = cf
+        return cf
+
+    @staticmethod
+    def _rational(A, order):
+        """Rational derivatives from homogeneous ones (P&T A4.4), up to second order."""
+        w = {key: val[3] for key, val in A.items()}
+        a = {key: val[:3] for key, val in A.items()}
+        inv = 1.0 / w[0, 0]
+        S = {(0, 0): a[0, 0] * inv}
+        if order >= 1:
+            S[1, 0] = (a[1, 0] - w[1, 0] * S[0, 0]) * inv
+            S[0, 1] = (a[0, 1] - w[0, 1] * S[0, 0]) * inv
+        if order >= 2:
+            S[2, 0] = (a[2, 0] - 2 * w[1, 0] * S[1, 0] - w[2, 0] * S[0, 0]) * inv
+            S[1, 1] = (a[1, 1] - w[1, 0] * S[0, 1] - w[0, 1] * S[1, 0] - w[1, 1] * S[0, 0]) * inv
+            S[0, 2] = (a[0, 2] - 2 * w[0, 1] * S[0, 1] - w[0, 2] * S[0, 0]) * inv
+        return S
+
+    def _prep(self, u, v):
+        u = np.asarray(u, dtype=np.float64)
+        v = np.asarray(v, dtype=np.float64)
+        if u.shape != v.shape:
+            u, v = np.broadcast_arrays(u, v)
+        return u.shape, u.ravel(), v.ravel()
+
+    def derivatives(self, u, v, order: int = 1) -> dict:
+        """Rational partial derivatives S^(k,l) for k + l <= order (order 0, 1 or 2).
+
+        Returns a dict mapping (k, l) to arrays of shape (..., 3) like u.
+        """
+        if order not in (0, 1, 2):
+            raise ValueError("order must be 0, 1 or 2")
+        shape, uf, vf = self._prep(u, v)
+        S = self._rational(self._homog_scattered(uf, vf, order), order)
+        return {k: _last(val).reshape(*shape, 3) for k, val in S.items()}
+
+    def evaluate(self, u, v) -> np.ndarray:
+        """Surface points, shape (..., 3) like u and v, float64."""
+        return self.derivatives(u, v, 0)[0, 0]
+
+    def derivatives_grid(self, us, vs, order: int = 1) -> dict:
+        """Rational derivatives on the grid us x vs: arrays of shape (len(us), len(vs), 3)."""
+        us = np.asarray(us, dtype=np.float64).ravel()
+        vs = np.asarray(vs, dtype=np.float64).ravel()
+        S = self._rational(self._homog_grid(us, vs, order), order)
+        return {k: _last(val) for k, val in S.items()}
+
+    # ------------------------------------------------------------------ normals
+    def normals(self, u, v) -> np.ndarray:
+        """Unit normals S_u x S_v / |S_u x S_v|, shape (..., 3); the limit from inside the
+        domain where the cross product vanishes (poles, collapsed rows): never NaN or zero."""
+        shape, uf, vf = self._prep(u, v)
+        S = self._rational(self._homog_scattered(uf, vf, 1), 1)
+        return _last(self._unit_normals(uf, vf, S[1, 0], S[0, 1])).reshape(*shape, 3)
+
+    def points_normals_grid(self, us, vs) -> tuple[np.ndarray, np.ndarray]:
+        """Points and unit normals on the grid us x vs, each (len(us), len(vs), 3)."""
+        us = np.asarray(us, dtype=np.float64).ravel()
+        vs = np.asarray(vs, dtype=np.float64).ravel()
+        S = self._rational(self._homog_grid(us, vs, 1), 1)
+        nu_, nv_ = len(us), len(vs)
+        U = np.repeat(us, nv_)
+        V = np.tile(vs, nu_)
+        n = self._unit_normals(U, V, S[1, 0].reshape(3, -1), S[0, 1].reshape(3, -1))
+        return _last(S[0, 0]), _last(n.reshape(3, nu_, nv_))
+
+    def _span_widths(self, u, v):
+        nu, nv = self.shape
+        su = find_span(self.knots_u, self.degree_u, nu, u)
+        sv = find_span(self.knots_v, self.degree_v, nv, v)
+        return self.knots_u[su + 1] - self.knots_u[su], self.knots_v[sv + 1] - self.knots_v[sv]
+
+    def _unit_normals(self, u, v, Su, Sv):
+        """Unit normals from first derivatives (component-first (3, N)), degenerate points mended."""
+        n = _cross(Su, Sv)
+        (u0, u1), (v0, v1) = self.domain
+        Lu, Lv = self._span_widths(u, v)
+        nn = _norm(n)
+        # scale-free size of the parameter cell's image
+        scale = (_norm(Su) * Lu + _norm(Sv) * Lv) ** 2
+        tiny_u = 1e-12 * (u1 - u0)
+        tiny_v = 1e-12 * (v1 - v0)
+        du = np.where(u <= u0 + tiny_u, 1.0, np.where(u >= u1 - tiny_u, -1.0, 0.0))
+        dv = np.where(v <= v0 + tiny_v, 1.0, np.where(v >= v1 - tiny_v, -1.0, 0.0))
+        on_boundary = (du != 0) | (dv != 0)
+        suspect = on_boundary | (nn * Lu * Lv <= 1e-8 * scale)
+        if np.any(suspect):
+            idx = np.nonzero(suspect)[0]
+            n[:, idx] = self._limit_normals(u[idx], v[idx], du[idx], dv[idx], n[:, idx], on_boundary[idx],
+                                            Lu[idx], Lv[idx])
+            nn = _norm(n)
+        bad = ~(nn > 0) | ~np.isfinite(nn)
+        if np.any(bad):  # a surface collapsed to a point: any unit vector (loaders warn about it)
+            n[:, bad] = np.array([[0.0], [0.0], [1.0]])
+            nn[bad] = 1.0
+        return n / nn
+
+    def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv):
+        """Limit of S_u x S_v moving from (u, v) into the domain along d = (du, dv).
+
+        Taylor: S_u(p + h d) x S_v(p + h d) = n0 + h t1 + h^2 t2 + ..., with
+        a1 = du S_uu + dv S_uv, b1 = du S_uv + dv S_vv (d scaled by the knot-span widths),
+        t1 = S_u x b1 + a1 x S_v, t2 = a1 x b1.  The first term that is not negligible wins.
+        At boundaries a normal whose zeroth-order term is < 1% of the first-order change across
+        a span counts as degenerate (nearly collapsed rows such as the Newell lid knob's).
+        """
+        (u0, u1), (v0, v1) = self.domain
+        interior = (du == 0) & (dv == 0)
+        cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # interior singular points: step toward the centre
+        du = np.where(interior, np.where(u < cu, 1.0, -1.0), du) * Lu
+        dv = np.where(interior, np.where(v < cv, 1.0, -1.0), dv) * Lv
+        S = self._rational(self._homog_scattered(u, v, 2), 2)
+        a1 = du * S[2, 0] + dv * S[1, 1]
+        b1 = du * S[1, 1] + dv * S[0, 2]
+        t1 = _cross(S[1, 0], b1) + _cross(a1, S[0, 1])
+        t2 = _cross(a1, b1)
+        m0, m1, m2 = _norm(n0), _norm(t1), _norm(t2)
+        rel0 = np.where(on_boundary, 1e-2, 1e-8)
+        use1 = m0 < rel0 * m1
+        use2 = (m0 < 1e-8 * m2) & (m1 < 1e-8 * m2)
+        out = n0.copy()
+        out[:, use1] = t1[:, use1]
+        out[:, use2] = t2[:, use2]
+        still = ~(_norm(out) > 0)
+        for h in (1e-6, 1e-4, 1e-2, 0.25):  # higher-order degeneracy: sample a little way inside
+            if not np.any(still):
+                break
+            idx = np.nonzero(still)[0]
+            uu = np.clip(u[idx] + h * du[idx], u0, u1)
+            vv = np.clip(v[idx] + h * dv[idx], v0, v1)
+            Si = self._rational(self._homog_scattered(uu, vv, 1), 1)
+            ni = _cross(Si[1, 0], Si[0, 1])
+            ok = _norm(ni) > 0
+            out[:, idx[ok]] = ni[:, ok]
+            still[idx[ok]] = False
+        return out
+
+    # ------------------------------------------------------------------ knots
+    def insert_knot(self, direction: str, value: float, times: int = 1) -> "NurbsSurface":
+        """Boehm knot insertion (P&T A5.3), vectorised over the control net; the surface does not move."""
+        s = self
+        for _ in range(times):
+            s = s._insert_once(direction, float(value))
+        return s
+
+    def _insert_once(self, direction, x):
+        p = self.degree_u if direction == "u" else self.degree_v
+        U = self.knots_u if direction == "u" else self.knots_v
+        Pw = self.Pw if direction == "u" else self.Pw.transpose(1, 0, 2)
+        n = Pw.shape[0]
+        k = int(find_span(U, p, n, np.array([x]))[0])
+        i = np.arange(n + 1)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            denom = U[np.minimum(i + p, len(U) - 1)] - U[np.minimum(i, len(U) - 1)]
+            alpha = np.where(denom > 0, (x - U[np.minimum(i, len(U) - 1)]) / denom, 0.0)
+        alpha = np.where(i <= k - p, 1.0, np.where(i >= k + 1, 0.0, alpha))
+        Pprev = np.concatenate([Pw[:1], Pw], axis=0)  # P_{i-1}
+        Pcur = np.concatenate([Pw, Pw[-1:]], axis=0)  # P_i
+        Q = alpha[:, None, None] * Pcur + (1 - alpha[:, None, None]) * Pprev
+        Unew = np.insert(U, k + 1, x)
+        if direction == "v":
+            Q = Q.transpose(1, 0, 2)
+        return self._from_homogeneous(Q, Unew if direction == "u" else self.knots_u,
+                                      Unew if direction == "v" else self.knots_v)
+
+    def _from_homogeneous(self, Q, ku, kv):
+        s = object.__new__(NurbsSurface)
+        s.where = self.where
+        s.degree_u, s.degree_v = self.degree_u, self.degree_v
+        s.knots_u, s.knots_v = np.asarray(ku, float), np.asarray(kv, float)
+        s.Pw = Q
+        s.weights = Q[..., 3].copy()
+        s.control_points = Q[..., :3] / Q[..., 3:4]
+        return s
+
+    def refine(self, new_u=(), new_v=()) -> "NurbsSurface":
+        """Knot refinement: insert every value of new_u and new_v (repeats insert repeatedly)."""
+        s = self
+        for x in np.sort(np.asarray(new_u, float)):
+            s = s._insert_once("u", float(x))
+        for x in np.sort(np.asarray(new_v, float)):
+            s = s._insert_once("v", float(x))
+        return s
+
+    def refine_uniform(self, per_span_u: int, per_span_v: int) -> "NurbsSurface":
+        """Split every non-empty knot span into per_span equal parts by knot insertion."""
+        def extra(U, p, n, k):
+            ks = np.unique(U[p : n + 1])
+            a, b = ks[:-1], ks[1:]
+            f = np.arange(1, k)[None, :] / k
+            return (a[:, None] + (b - a)[:, None] * f).ravel()
+        nu, nv = self.shape
+        return self.refine(extra(self.knots_u, self.degree_u, nu, per_span_u),
+                           extra(self.knots_v, self.degree_v, nv, per_span_v))
+
+    # ------------------------------------------------------------------ boundaries
+    def boundary_curves(self) -> dict:
+        """The four boundary curves, keyed 'u0', 'u1' (u fixed; curves in v) and 'v0', 'v1'.
+
+        Exact for clamped knot vectors; evaluated by interpolation otherwise is not needed:
+        unclamped directions are first clamped by knot insertion.
+        """
+        s = self.clamped()
+        P, W = s.control_points, s.weights
+        return {
+            "u0": NurbsCurve(s.degree_v, s.knots_v, P[0], W[0]),
+            "u1": NurbsCurve(s.degree_v, s.knots_v, P[-1], W[-1]),
+            "v0": NurbsCurve(s.degree_u, s.knots_u, P[:, 0], W[:, 0]),
+            "v1": NurbsCurve(s.degree_u, s.knots_u, P[:, -1], W[:, -1]),
+        }
+
+    def clamped(self) -> "NurbsSurface":
+        """The same surface with clamped knot vectors (end knots of multiplicity degree + 1)."""
+        s = self
+        for d in ("u", "v"):
+            p = s.degree_u if d == "u" else s.degree_v
+            U = s.knots_u if d == "u" else s.knots_v
+            n = s.shape[0] if d == "u" else s.shape[1]
+            lo, hi = U[p], U[n]
+            m_lo = int(np.sum(U == lo))
+            m_hi = int(np.sum(U == hi))
+            if m_lo < p + 1:
+                s = s.insert_knot(d, lo, p + 1 - m_lo)
+            if m_hi < p + 1:
+                s = s.insert_knot(d, hi, p + 1 - m_hi)
+            # drop the now-unused outer knots and control points
+            U = s.knots_u if d == "u" else s.knots_v
+            n = s.shape[0] if d == "u" else s.shape[1]
+            first = int(np.nonzero(U == lo)[0][0])
+            last = int(np.nonzero(U == hi)[0][-1])
+            Q = s.Pw if d == "u" else s.Pw.transpose(1, 0, 2)
+            Q = Q[first : last - p]
+            Unew = U[first : last + 1]
+            if d == "v":
+                Q = Q.transpose(1, 0, 2)
+            s = s._from_homogeneous(Q, Unew if d == "u" else s.knots_u, Unew if d == "v" else s.knots_v)
+        return s
+
+    def __repr__(self) -> str:
+        nu, nv = self.shape
+        return f"NurbsSurface(degree=({self.degree_u}, {self.degree_v}), control net {nu} x {nv}{', rational' if self.is_rational else ''})"
+
+
+def _cross(a, b):
+    """Cross product of component-first arrays (3, ...)."""
+    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+def _norm(a):
+    return np.sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2])
+
+
+def _last(a):
+    """Component-first (3, ...) to component-last (..., 3), contiguous."""
+    return np.ascontiguousarray(np.moveaxis(a, 0, -1))

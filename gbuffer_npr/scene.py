@@ -1,0 +1,146 @@
+"""The nouns of a scene: materials, light, style, parts, and the scene itself."""
+from __future__ import annotations
+
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+from .camera import Camera
+from .errors import InputError
+from .nurbs import NurbsSurface
+
+
+@dataclass(frozen=True)
+class Material:
+    """'matte' (Gooch tone) or 'metal' (anisotropic bands); color is k_d."""
+
+    type: str = "matte"
+    color: tuple = (0.8, 0.8, 0.8)
+
+    def __post_init__(self):
+        if self.type not in ("matte", "metal"):
+            raise InputError(f"material type must be 'matte' or 'metal', got {self.type!r}")
+        c = np.asarray(self.color, dtype=np.float64)
+        if c.shape != (3,) or not np.all(np.isfinite(c)) or np.any(c < 0) or np.any(c > 1):
+            raise InputError(f"material color must be three numbers in [0, 1], got {self.color!r}")
+        object.__setattr__(self, "color", tuple(float(x) for x in c))
+
+
+@dataclass(frozen=True)
+class Light:
+    """direction points toward the light; space 'view' (turns with the eye) or 'world'."""
+
+    direction: tuple = (1.0, 1.0, 0.0)
+    space: str = "view"
+
+    def __post_init__(self):
+        d = np.asarray(self.direction, dtype=np.float64)
+        if d.shape != (3,) or not np.all(np.isfinite(d)) or not np.linalg.norm(d) > 0:
+            raise InputError(f"light direction must be three finite numbers, not all 0, got {self.direction!r}")
+        if self.space not in ("view", "world"):
+            raise InputError(f"light space must be 'view' or 'world', got {self.space!r}")
+        object.__setattr__(self, "direction", tuple(float(x) for x in d / np.linalg.norm(d)))
+
+    def view_direction(self, camera: Camera) -> np.ndarray:
+        """Unit direction toward the light in view space."""
+        d = np.asarray(self.direction)
+        return d if self.space == "view" else camera.dir_to_view(d)
+
+
+@dataclass(frozen=True)
+class Style:
+    """How an illustration is drawn (all optional in a scene file's "style" object).
+
+    shading: 'gooch' | 'metal-only' is per material; 'phong', 'diffuse', 'none' are baselines.
+    line_weights: 'two' (heavy outer / thin interior, the default), 'one', 'depth'.
+    line_width: the heavy line width as a fraction of the image height.
+    """
+
+    shading: str = "gooch"
+    gooch_b: float = 0.4
+    gooch_y: float = 0.4
+    gooch_alpha: float = 0.2
+    gooch_beta: float = 0.6
+    highlights: bool = True
+    shininess: float = 40.0
+    line_weights: str = "two"
+    line_width: float = 2.0 / 1024
+    thin_ratio: float = 0.5
+    crease_angle_deg: float = 40.0
+    lines: tuple = ("contour", "crease", "part")
+    white_interior: bool = False
+    metal_seed: int = 7
+
+    def __post_init__(self):
+        if self.shading not in ("gooch", "phong", "diffuse", "none", "two-light"):
+            raise InputError(f"style shading must be one of gooch, two-light, phong, diffuse, none; got {self.shading!r}")
+        if self.line_weights not in ("one", "two", "depth"):
+            raise InputError(f"style line_weights must be 'one', 'two' or 'depth', got {self.line_weights!r}")
+        for name in ("gooch_b", "gooch_y", "gooch_alpha", "gooch_beta", "shininess", "line_width", "thin_ratio",
+                     "crease_angle_deg"):
+            val = getattr(self, name)
+            if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
+                raise InputError(f"style {name} must be a finite number >= 0, got {val!r}")
+        if not 0 < self.crease_angle_deg < 180:
+            raise InputError(f"style crease_angle_deg must be in (0, 180), got {self.crease_angle_deg!r}")
+        lines = tuple(self.lines)
+        for k in lines:
+            if k not in ("contour", "crease", "part"):
+                raise InputError(f"style lines may hold contour, crease, part; got {k!r}")
+        object.__setattr__(self, "lines", lines)
+
+    @classmethod
+    def keys(cls) -> set:
+        return {f.name for f in fields(cls)}
+
+
+@dataclass
+class Part:
+    name: str
+    surfaces: list
+    material: Material = field(default_factory=Material)
+
+
+@dataclass
+class Scene:
+    """Parts of NURBS surfaces plus an optional camera, light, background and style."""
+
+    parts: list
+    camera: Camera | None = None
+    light: Light = field(default_factory=Light)
+    background: tuple = (1.0, 1.0, 1.0)
+    style: Style = field(default_factory=Style)
+    source: str = ""
+    up: tuple = (0.0, 0.0, 1.0)
+
+    @property
+    def surfaces(self) -> list:
+        """All surfaces in file order (surface numbers are index + 1)."""
+        return [s for p in self.parts for s in p.surfaces]
+
+    def part_of_surface(self) -> np.ndarray:
+        """Part number (1-based) of each surface, in surface order."""
+        return np.array([i + 1 for i, p in enumerate(self.parts) for _ in p.surfaces], dtype=np.uint32)
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        los, his = zip(*(s.bounds() for s in self.surfaces))
+        return np.min(los, axis=0), np.max(his, axis=0)
+
+    def resolved_camera(self, size=(1024, 1024), camera: Camera | None = None) -> Camera:
+        """The camera to use (given, the scene's, or the default three-quarter view), near/far fitted."""
+        lo, hi = self.bounds()
+        cam = camera or self.camera
+        if cam is None:
+            cam = Camera.three_quarter(lo, hi, up=self.up, aspect=size[0] / size[1])
+        return cam.fitted(lo, hi)
+
+    def with_camera(self, camera: Camera) -> "Scene":
+        return replace(self, camera=camera)
+
+
+def check_surface_count(scene: Scene, where: str):
+    if not scene.surfaces:
+        raise InputError(f"{where}: the scene has no surfaces")
+
+
+__all__ = ["Material", "Light", "Style", "Part", "Scene", "NurbsSurface"]

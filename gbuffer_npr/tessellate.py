@@ -1,0 +1,341 @@
+"""View-dependent tessellation: as fine as the view needs, exact normals, no cracks.
+
+Each surface gets a tensor grid, uniform inside each knot span, with a number of segments per
+span chosen from the bound on the chordal error of bilinear interpolation over a cell
+h_u x h_v:  e <= (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 8,  M the maxima of |S_uu|, |S_uv|,
+|S_vv| over the span (estimated from a sample of second derivatives, times a safety factor;
+tests measure the real error against dense sampling).  The tolerance is in world units, or in
+pixels given a camera and an image size (converted at the span's nearest depth).  Surfaces that
+share a boundary get the same segments along it and the same boundary vertices (welded), so
+their triangles meet without cracks.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .camera import Camera
+from .errors import ResourceError
+from .scene import Scene
+
+SAFETY = 1.5  # factor on the sampled second-derivative maxima
+SAMPLES = 5  # samples per span and direction for the bound
+MAX_SEGMENTS_PER_SPAN = 1024
+BYTES_PER_VERTEX = 256  # float64 points, normals, derivatives and temporaries while tessellating
+
+
+def memory_budget() -> int:
+    """Bytes a single tessellation, refinement or image may use (env GBUFFER_NPR_MEMORY_BUDGET)."""
+    env = os.environ.get("GBUFFER_NPR_MEMORY_BUDGET")
+    if env:
+        try:
+            return int(float(env))
+        except ValueError:
+            raise ResourceError(f"GBUFFER_NPR_MEMORY_BUDGET={env!r} is not a number of bytes") from None
+    return 4 * 1024**3
+
+
+@dataclass
+class SurfaceGrid:
+    """Where one surface's grid sits in the mesh."""
+
+    surface: int  # 1-based surface number
+    part: int  # 1-based part number
+    us: np.ndarray
+    vs: np.ndarray
+    offset: int  # first vertex index
+
+
+@dataclass
+class Mesh:
+    """A tessellated scene.  Positions and normals in float64 world space; `view_arrays` gives
+    float32 view-space copies computed relative to the eye."""
+
+    positions: np.ndarray  # (N, 3) float64
+    normals: np.ndarray  # (N, 3) float64, unit, S_u x S_v orientation
+    uv: np.ndarray  # (N, 2) float64
+    part: np.ndarray  # (N,) uint32
+    surface: np.ndarray  # (N,) uint32
+    triangles: np.ndarray  # (M, 3) uint32
+    grids: list = field(default_factory=list)
+
+    @property
+    def n_triangles(self) -> int:
+        return int(self.triangles.shape[0])
+
+    def view_arrays(self, camera: Camera) -> tuple[np.ndarray, np.ndarray]:
+        """float32 view-space positions and normals (float64 arithmetic relative to the eye)."""
+        R = camera.rotation
+        pv = (self.positions - np.asarray(camera.eye)) @ R.T
+        nv = self.normals @ R.T
+        return pv.astype(np.float32), nv.astype(np.float32)
+
+
+# ---------------------------------------------------------------------------- density
+def _span_samples(knots, degree, n_ctrl, k=SAMPLES):
+    """Distinct non-empty spans [a, b] and k sample parameters inside each."""
+    ks = np.unique(knots[degree : n_ctrl + 1])
+    a, b = ks[:-1], ks[1:]
+    f = np.linspace(0.0, 1.0, k)
+    return a, b, (a[:, None] + (b - a)[:, None] * f[None, :])
+
+
+def segment_counts(surface, tol_fn, k=SAMPLES):
+    """Segments per knot span in u and v so that the chordal error bound stays under tolerance.
+
+    tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
+    """
+    nu, nv = surface.shape
+    au, bu, su = _span_samples(surface.knots_u, surface.degree_u, nu, k)
+    av, bv, sv = _span_samples(surface.knots_v, surface.degree_v, nv, k)
+    D = surface.derivatives_grid(su.ravel(), sv.ravel(), 2)
+    mu, mv = len(au), len(av)
+
+    def span_max(x):  # (mu*k, mv*k, 3) -> (mu, mv) max norm per span pair
+        m = np.linalg.norm(x, axis=-1).reshape(mu, k, mv, k)
+        return m.max(axis=(1, 3)) * SAFETY
+
+    Muu, Muv, Mvv = span_max(D[2, 0]), span_max(D[1, 1]), span_max(D[0, 2])
+    P = D[0, 0].reshape(mu, k, mv, k, 3)
+    tol = tol_fn(P).min(axis=(1, 3))  # (mu, mv)
+    Lu = (bu - au)[:, None]
+    Lv = (bv - av)[None, :]
+    # split the error budget: a quarter to each pure term, half to the cross term
+    with np.errstate(divide="ignore", invalid="ignore"):
+        hu = np.where(Muu > 0, np.sqrt(2.0 * tol / Muu), np.inf)
+        hv = np.where(Mvv > 0, np.sqrt(2.0 * tol / Mvv), np.inf)
+        hu = np.minimum(hu, Lu)
+        hv = np.minimum(hv, Lv)
+        cross = 2 * hu * hv * Muv
+        shrink = np.where(cross > 4 * tol, np.sqrt(4 * tol / np.maximum(cross, 1e-300)), 1.0)
+        hu, hv = hu * shrink, hv * shrink
+        cu = np.ceil(Lu / hu - 1e-9)
+        cv = np.ceil(Lv / hv - 1e-9)
+    cu = np.nan_to_num(cu, nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
+    cv = np.nan_to_num(cv, nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
+    nu_seg = np.clip(cu.max(axis=1), 1, MAX_SEGMENTS_PER_SPAN).astype(int)  # per u span (over all v spans)
+    nv_seg = np.clip(cv.max(axis=0), 1, MAX_SEGMENTS_PER_SPAN).astype(int)
+    return (au, bu, nu_seg), (av, bv, nv_seg)
+
+
+def _params(a, b, counts):
+    pieces = [np.linspace(a[i], b[i], counts[i] + 1)[:-1] for i in range(len(a))]
+    return np.concatenate(pieces + [b[-1:]])
+
+
+# ---------------------------------------------------------------------------- culling
+def _in_frustum(lo, hi, camera: Camera, size) -> bool:
+    """Conservative: False only when the box is surely outside the view frustum."""
+    W, H = size
+    c = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+    pv = camera.to_view(c)
+    z = -pv[:, 2]
+    if np.all(z < (camera.near or 0.0)) or (camera.far is not None and np.all(z > camera.far)):
+        return False
+    if camera.is_ortho:
+        sx = camera.ortho_height * W / H / 2
+        sy = camera.ortho_height / 2
+        x, y = pv[:, 0], pv[:, 1]
+        return not (np.all(x > sx) or np.all(x < -sx) or np.all(y > sy) or np.all(y < -sy))
+    t = np.tan(np.radians(camera.fov_y_deg) / 2)
+    tx = t * W / H
+    x, y = pv[:, 0], pv[:, 1]
+    return not (np.all(x > tx * z) or np.all(x < -tx * z) or np.all(y > t * z) or np.all(y < -t * z))
+
+
+# ---------------------------------------------------------------------------- sharing
+def _boundary_signatures(surfaces):
+    """Five sample points along each of the 4 boundaries of every surface: (S, 4, 5, 3)."""
+    f = np.linspace(0.0, 1.0, 5)
+    sig = np.empty((len(surfaces), 4, 5, 3))
+    for i, s in enumerate(surfaces):
+        (u0, u1), (v0, v1) = s.domain
+        uu = np.concatenate([np.full(5, u0), np.full(5, u1), u0 + (u1 - u0) * f, u0 + (u1 - u0) * f])
+        vv = np.concatenate([v0 + (v1 - v0) * f, v0 + (v1 - v0) * f, np.full(5, v0), np.full(5, v1)])
+        sig[i] = s.evaluate(uu, vv).reshape(4, 5, 3)
+    return sig
+
+
+EDGE_DIR = {0: "v", 1: "v", 2: "u", 3: "u"}  # edges u0, u1 run along v; v0, v1 along u
+
+
+def shared_edges(surfaces, rel_tol: float = 1e-7):
+    """Pairs of surface boundaries that coincide (same curve, either direction).
+
+    Returns a list of (surface_a, edge_a, surface_b, edge_b, reversed); edge 0..3 = u0, u1, v0, v1.
+    The tolerance is relative to the scene's size (scale-free).  Collapsed edges never match.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(surfaces) < 2:
+        return []
+    sig = _boundary_signatures(surfaces)
+    flat = sig.reshape(-1, 5, 3)
+    lo, hi = flat.reshape(-1, 3).min(0), flat.reshape(-1, 3).max(0)
+    tol = rel_tol * max(float(np.linalg.norm(hi - lo)), 1e-300)
+    length = np.linalg.norm(np.diff(flat, axis=1), axis=-1).sum(axis=1)
+    live = length > 100 * tol
+    mid = flat[:, 2]
+    tree = cKDTree(mid)
+    out = []
+    for a, b in sorted(tree.query_pairs(10 * tol)):
+        if not (live[a] and live[b]) or a // 4 == b // 4:
+            continue
+        fwd = np.abs(flat[a] - flat[b]).max() <= 10 * tol
+        rev = np.abs(flat[a] - flat[b][::-1]).max() <= 10 * tol
+        if fwd or rev:
+            out.append((a // 4, a % 4, b // 4, b % 4, bool(rev and not fwd)))
+    return out
+
+
+class _UnionFind:
+    def __init__(self, n):
+        self.p = list(range(n))
+
+    def find(self, a):
+        while self.p[a] != a:
+            self.p[a] = self.p[self.p[a]]
+            a = self.p[a]
+        return a
+
+    def union(self, a, b):
+        self.p[self.find(a)] = self.find(b)
+
+
+# ---------------------------------------------------------------------------- main entry
+def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), tol_px: float = 0.5,
+               tol_world: float | None = None, cull: bool = True, max_bytes: int | None = None,
+               sharing=None) -> Mesh:
+    """Tessellate every surface of the scene for one view.
+
+    Parameters
+    ----------
+    scene : Scene
+    camera : Camera, optional
+        With `size`, turns `tol_px` into world units per span (nearest depth); defaults to the
+        scene's resolved camera.  Ignored for the tolerance when `tol_world` is given.
+    size : (W, H)
+    tol_px : float
+        Chordal error bound in pixels (default 0.5).
+    tol_world : float, optional
+        Chordal error bound in world units (view-independent tessellation).
+    cull : bool
+        Give nothing to surfaces outside the view frustum.
+    max_bytes : int, optional
+        Memory budget; a tessellation estimated above it raises ResourceError up front.
+    sharing : list, optional
+        Precomputed `shared_edges(scene.surfaces)` (reuse across views).
+
+    Returns
+    -------
+    Mesh
+    """
+    surfaces = scene.surfaces
+    part_of = scene.part_of_surface()
+    cam = scene.resolved_camera(size, camera) if (camera is None or camera.near is None) else camera
+    H = size[1]
+    if tol_world is not None:
+        def tol_fn(P):
+            return np.full(P.shape[:-1], float(tol_world))
+    else:
+        near = cam.near or 1e-12
+
+        def tol_fn(P):
+            z = -cam.to_view(P)[..., 2]
+            return tol_px * cam.pixel_size_at(np.maximum(z, near), H)
+
+    keep = np.ones(len(surfaces), bool)
+    if cull and tol_world is None:
+        for i, s in enumerate(surfaces):
+            keep[i] = _in_frustum(*s.bounds(), cam, size)
+    counts = [segment_counts(s, tol_fn) if keep[i] else None for i, s in enumerate(surfaces)]
+
+    # surfaces sharing a boundary: same segments per span along it
+    if sharing is None:
+        sharing = shared_edges(surfaces)
+    uf = _UnionFind(2 * len(surfaces))  # node 2i: u direction of surface i, 2i+1: v direction
+    for a, ea, b, eb, _ in sharing:
+        da, db = EDGE_DIR[ea], EDGE_DIR[eb]
+        if not (keep[a] and keep[b]):
+            continue
+        ca = counts[a][0 if da == "u" else 1][2]
+        cb = counts[b][0 if db == "u" else 1][2]
+        if len(ca) == len(cb):
+            uf.union(2 * a + (da == "v"), 2 * b + (db == "v"))
+    classes: dict = {}
+    for i in range(len(surfaces)):
+        if not keep[i]:
+            continue
+        for d in (0, 1):
+            classes.setdefault(uf.find(2 * i + d), []).append((i, d))
+    for members in classes.values():
+        if len(members) < 2:
+            continue
+        n = max(len(counts[i][d][2]) for i, d in members)
+        if any(len(counts[i][d][2]) != n for i, d in members):
+            continue
+        # spans may run in opposite directions: symmetrise so reversal does not matter
+        m = np.max([counts[i][d][2] for i, d in members], axis=0)
+        m = np.maximum(m, m[::-1])
+        for i, d in members:
+            a_, b_, _ = counts[i][d]
+            counts[i] = (counts[i][0], (a_, b_, m)) if d == 1 else ((a_, b_, m), counts[i][1])
+
+    n_vert = sum(int((c[0][2].sum() + 1) * (c[1][2].sum() + 1)) for c in counts if c is not None)
+    budget = memory_budget() if max_bytes is None else max_bytes
+    if n_vert * BYTES_PER_VERTEX > budget:
+        raise ResourceError(f"tessellation would need about {n_vert * BYTES_PER_VERTEX / 1e9:.2f} GB "
+                            f"({n_vert} vertices) , above the memory budget of {budget / 1e9:.2f} GB "
+                            "(raise the tolerance or GBUFFER_NPR_MEMORY_BUDGET)")
+
+    pos, nrm, uvs, parts, surf, tris, grids = [], [], [], [], [], [], []
+    offset = 0
+    for i, s in enumerate(surfaces):
+        if counts[i] is None:
+            continue
+        (au, bu, cu), (av, bv, cv) = counts[i]
+        us, vs = _params(au, bu, cu), _params(av, bv, cv)
+        P, N = s.points_normals_grid(us, vs)
+        nu_, nv_ = len(us), len(vs)
+        U, V = np.meshgrid(us, vs, indexing="ij")
+        idx = np.arange(nu_ * nv_, dtype=np.int64).reshape(nu_, nv_) + offset
+        a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
+        tris.append(np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]))
+        pos.append(P.reshape(-1, 3))
+        nrm.append(N.reshape(-1, 3))
+        uvs.append(np.stack([U.ravel(), V.ravel()], -1))
+        parts.append(np.full(nu_ * nv_, part_of[i], np.uint32))
+        surf.append(np.full(nu_ * nv_, i + 1, np.uint32))
+        grids.append(SurfaceGrid(surface=i + 1, part=int(part_of[i]), us=us, vs=vs, offset=offset))
+        offset += nu_ * nv_
+    if not pos:
+        z3 = np.zeros((0, 3))
+        return Mesh(z3, z3.copy(), np.zeros((0, 2)), np.zeros(0, np.uint32), np.zeros(0, np.uint32),
+                    np.zeros((0, 3), np.uint32), [])
+    mesh = Mesh(np.concatenate(pos), np.concatenate(nrm), np.concatenate(uvs), np.concatenate(parts),
+                np.concatenate(surf), np.concatenate(tris).astype(np.uint32), grids)
+    _weld(mesh, sharing)
+    return mesh
+
+
+def _edge_vertices(g: SurfaceGrid, edge: int) -> np.ndarray:
+    nu_, nv_ = len(g.us), len(g.vs)
+    idx = np.arange(nu_ * nv_).reshape(nu_, nv_) + g.offset
+    return {0: idx[0, :], 1: idx[-1, :], 2: idx[:, 0], 3: idx[:, -1]}[edge]
+
+
+def _weld(mesh: Mesh, sharing):
+    """Copy boundary vertex positions from one surface to its neighbour (bitwise-equal seams)."""
+    by_surface = {g.surface - 1: g for g in mesh.grids}
+    for a, ea, b, eb, rev in sharing:
+        if a not in by_surface or b not in by_surface:
+            continue
+        ia = _edge_vertices(by_surface[a], ea)
+        ib = _edge_vertices(by_surface[b], eb)
+        if len(ia) != len(ib):
+            continue
+        if rev:
+            ib = ib[::-1]
+        mesh.positions[ib] = mesh.positions[ia]
