@@ -1,0 +1,309 @@
+"""The command line: a thin layer over the API (CONTRACT section 3).
+
+Exit status: 0 success; 2 bad input or usage (one line on stderr); 3 no usable OpenGL.
+Each command's handler is a small function `cmd_<name>(args)`; the work is in the API.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+
+from .errors import GLError, InputError, NprError
+
+EPILOG = "Exit status: 0 success, 2 bad input or usage, 3 no usable OpenGL (the message says what to install)."
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):  # usage errors: one line, exit 2
+        raise InputError(f"{self.prog}: {message}")
+
+
+def _size(text: str):
+    try:
+        w, h = text.lower().split("x")
+        w, h = int(w), int(h)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size wants WxH (e.g. 1024x768), got {text!r}") from None
+    if w < 1 or h < 1:
+        raise argparse.ArgumentTypeError(f"--size must be positive, got {text!r}")
+    return (w, h)
+
+
+def _vec3(text: str):
+    try:
+        v = tuple(float(x) for x in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"wants X,Y,Z, got {text!r}") from None
+    if len(v) != 3:
+        raise argparse.ArgumentTypeError(f"wants three numbers X,Y,Z, got {text!r}")
+    return v
+
+
+def _common(p: argparse.ArgumentParser, scene_optional: bool):
+    if scene_optional:
+        p.add_argument("scene", nargs="?", help="scene file (.json, .bpt, Newell .txt, ...); default: the bundled teapot")
+    else:
+        p.add_argument("scene", help="scene file (.json, .bpt, Newell .txt, ...)")
+    p.add_argument("--size", type=_size, default=(1024, 1024), help="image size WxH (default 1024x1024)")
+    p.add_argument("--out", help="output file")
+    p.add_argument("--eye", type=_vec3, help="camera eye X,Y,Z (replaces the scene's camera)")
+    p.add_argument("--target", type=_vec3, help="camera target X,Y,Z")
+    p.add_argument("--up", type=_vec3, help="camera up X,Y,Z")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("--fov", type=float, help="perspective: vertical field of view in degrees")
+    g.add_argument("--ortho", type=float, help="orthographic: world height of the full image")
+    p.add_argument("--tol-px", type=float, default=0.5, help="tessellation error bound in pixels (default 0.5)")
+    p.add_argument("--debug", action="store_true", help="show full tracebacks and GL detail")
+
+
+def _style_options(p: argparse.ArgumentParser):
+    g = p.add_argument_group("style (overrides the scene file's \"style\")")
+    g.add_argument("--shading", choices=["gooch", "two-light", "phong", "diffuse", "none"])
+    g.add_argument("--gooch", metavar="B,Y,ALPHA,BETA", help="Gooch tone parameters (default 0.4,0.4,0.2,0.6)")
+    g.add_argument("--no-highlights", action="store_true", help="no white Phong highlights")
+    g.add_argument("--line-weights", choices=["one", "two", "depth"], help="line weight convention")
+    g.add_argument("--line-width", type=float, help="heavy line width in pixels at 1024 rows (scales with height)")
+    g.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
+    g.add_argument("--lines", help="comma list of line kinds to draw: contour,crease,part (empty: none)")
+    g.add_argument("--white-interior", action="store_true", help="draw interior (crease) lines white")
+    g.add_argument("--background", type=_vec3, help="background colour R,G,B in [0, 1]")
+    g.add_argument("--light", type=_vec3, help="direction toward the light X,Y,Z")
+    g.add_argument("--light-space", choices=["view", "world"], help="light fixed to the camera or the scene")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = _Parser(prog="gbuffer-npr", description="NURBS models to technical illustrations.", epilog=EPILOG)
+    sub = ap.add_subparsers(dest="command", parser_class=_Parser)
+
+    p = sub.add_parser("render", help="the illustration as a PNG", epilog=EPILOG)
+    _common(p, scene_optional=True)
+    _style_options(p)
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser("gbuffer", help="the G-buffer arrays as .npz", epilog=EPILOG)
+    _common(p, scene_optional=False)
+    p.set_defaults(func=cmd_gbuffer)
+
+    p = sub.add_parser("edges", help="edge masks as .npz (or lines as .png)", epilog=EPILOG)
+    _common(p, scene_optional=False)
+    p.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
+    p.add_argument("--cpu", action="store_true", help="use the CPU reference instead of the GPU pass")
+    p.set_defaults(func=cmd_edges)
+
+    p = sub.add_parser("silhouettes", help="geometric lines as .json or .svg", epilog=EPILOG)
+    _common(p, scene_optional=False)
+    p.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
+    p.add_argument("--hidden", action="store_true", help="SVG: draw hidden lines dashed")
+    p.add_argument("--no-polish", action="store_true", help="skip Newton polishing of silhouette points")
+    p.set_defaults(func=cmd_silhouettes)
+
+    p = sub.add_parser("check", help="image edges against geometric lines", epilog=EPILOG)
+    _common(p, scene_optional=False)
+    p.add_argument("--tol", type=float, default=1.5, help="match tolerance in pixels (default 1.5)")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
+    p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("view", help="the real-time preview window", epilog=EPILOG)
+    _common(p, scene_optional=True)
+    _style_options(p)
+    p.set_defaults(func=cmd_view)
+
+    p = sub.add_parser("bench", help="speed-against-error benchmarks", epilog=EPILOG)
+    p.add_argument("--quick", action="store_true", help="a short run (under 3 minutes)")
+    p.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
+    p.add_argument("--debug", action="store_true")
+    p.set_defaults(func=cmd_bench)
+    return ap
+
+
+# ---------------------------------------------------------------------------- shared steps
+def load(args):
+    """The scene named on the command line (or the bundled teapot) and the camera to use."""
+    from .loaders import load_default_scene, load_scene
+
+    scene = load_scene(args.scene) if getattr(args, "scene", None) else load_default_scene()
+    cam = scene.camera
+    if any(getattr(args, k, None) is not None for k in ("eye", "target", "up", "fov", "ortho")):
+        from .camera import Camera
+
+        if cam is None:
+            cam = scene.resolved_camera(args.size)
+        cam = cam.with_overrides(eye=args.eye, target=args.target, up=args.up, fov=args.fov, ortho=args.ortho)
+        if isinstance(cam, Camera):
+            scene = scene.with_camera(cam)
+    return scene, scene.resolved_camera(args.size)
+
+
+def style_from_args(scene, args):
+    """The scene's style with command-line overrides applied."""
+    from dataclasses import replace
+
+    st = scene.style
+    kw = {}
+    if getattr(args, "shading", None):
+        kw["shading"] = args.shading
+    if getattr(args, "gooch", None):
+        try:
+            b, y, a, be = (float(x) for x in args.gooch.split(","))
+        except ValueError:
+            raise InputError(f"--gooch wants B,Y,ALPHA,BETA, got {args.gooch!r}") from None
+        kw.update(gooch_b=b, gooch_y=y, gooch_alpha=a, gooch_beta=be)
+    if getattr(args, "no_highlights", False):
+        kw["highlights"] = False
+    if getattr(args, "line_weights", None):
+        kw["line_weights"] = args.line_weights
+    if getattr(args, "line_width", None) is not None:
+        kw["line_width"] = args.line_width / 1024.0
+    if getattr(args, "crease_angle", None) is not None:
+        kw["crease_angle_deg"] = args.crease_angle
+    if getattr(args, "lines", None) is not None:
+        kw["lines"] = tuple(x for x in args.lines.split(",") if x)
+    if getattr(args, "white_interior", False):
+        kw["white_interior"] = True
+    st = replace(st, **kw) if kw else st
+    if getattr(args, "background", None) is not None:
+        scene.background = args.background
+    if getattr(args, "light", None) is not None or getattr(args, "light_space", None):
+        from .scene import Light
+
+        scene.light = Light(direction=args.light or scene.light.direction, space=args.light_space or scene.light.space)
+    scene.style = st
+    return st
+
+
+def _out(args, default=None):
+    out = args.out or default
+    if out is None:
+        raise InputError(f"{args.command}: --out FILE is required")
+    return out
+
+
+# ---------------------------------------------------------------------------- commands
+def cmd_render(args):
+    from .io import write_png
+    from .render import render_image
+
+    scene, cam = load(args)
+    style_from_args(scene, args)
+    out = _out(args, "render.png")
+    img = render_image(scene, cam, args.size, tol_px=args.tol_px)
+    write_png(out, img)
+    print(f"wrote {out} ({args.size[0]}x{args.size[1]})")
+
+
+def cmd_gbuffer(args):
+    from .gbuffer import render_gbuffer
+    from .io import write_npz
+
+    scene, cam = load(args)
+    out = _out(args)
+    gb = render_gbuffer(scene, cam, args.size, tol_px=args.tol_px)
+    write_npz(out, **gb.arrays())
+    print(f"wrote {out}")
+
+
+def cmd_edges(args):
+    import numpy as np
+
+    from .edges import edges_for_scene
+    from .io import write_npz, write_png
+
+    scene, cam = load(args)
+    out = _out(args)
+    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    em = edges_for_scene(scene, cam, args.size, crease_angle=crease, backend="cpu" if args.cpu else "gpu",
+                         tol_px=args.tol_px)
+    if out.lower().endswith(".png"):
+        write_png(out, np.where(em.lines, 0, 255).astype(np.uint8))
+    else:
+        write_npz(out, **em.arrays())
+    print(f"wrote {out}")
+
+
+def cmd_silhouettes(args):
+    from .io import write_json, write_text
+    from .silhouettes import geometric_lines, lines_to_json, lines_to_svg
+
+    scene, cam = load(args)
+    out = _out(args)
+    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    curves = geometric_lines(scene, cam, args.size, crease_angle=crease, polish=not args.no_polish)
+    if out.lower().endswith(".svg"):
+        write_text(out, lines_to_svg(curves, args.size, scene.style, hidden=args.hidden))
+    else:
+        write_json(out, lines_to_json(curves, args.size))
+    print(f"wrote {out} ({len(curves)} curves)")
+
+
+def cmd_check(args):
+    import json
+
+    from .compare import check
+
+    scene, cam = load(args)
+    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    res = check(scene, cam, args.size, tol=args.tol, crease_angle=crease, tol_px=args.tol_px)
+    if args.json:
+        print(json.dumps(res))
+    else:
+        from .compare import format_report
+
+        print(format_report(res))
+
+
+def cmd_view(args):
+    from .viewer import run_viewer
+
+    scene, cam = load(args)
+    style_from_args(scene, args)
+    return run_viewer(scene, cam, args)
+
+
+def cmd_bench(args):
+    from .bench import run_bench
+
+    return run_bench(args)
+
+
+# ---------------------------------------------------------------------------- entry point
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    debug = "--debug" in argv
+    try:
+        ap = build_parser()
+        if argv and argv[0] == "view" and any(a in argv for a in ("-h", "--help")):
+            pass
+        args = ap.parse_args(argv)
+        if not getattr(args, "command", None):
+            ap.print_help()
+            return 2
+        with warnings.catch_warnings():
+            warnings.simplefilter("default")
+            rc = args.func(args)
+        return int(rc or 0)
+    except SystemExit as e:  # --help
+        return int(e.code or 0)
+    except GLError as e:
+        if debug:
+            raise
+        print(f"gbuffer-npr: OpenGL: {e}", file=sys.stderr)
+        return 3
+    except (InputError, NprError) as e:
+        if debug:
+            raise
+        print(f"gbuffer-npr: {_one_line(str(e))}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("gbuffer-npr: interrupted", file=sys.stderr)
+        return 130
+
+
+def _one_line(msg: str) -> str:
+    return " ".join(msg.split())
+
+
+if __name__ == "__main__":
+    sys.exit(main())
