@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from functools import cached_property
 
 import numpy as np
 
@@ -64,7 +65,7 @@ class Camera:
         look_at(self.eye, self.target, self.up)
 
     # -------------------------------------------------------------- transforms
-    @property
+    @cached_property
     def rotation(self) -> np.ndarray:
         return look_at(self.eye, self.target, self.up)
 

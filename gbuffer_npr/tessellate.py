@@ -1,8 +1,8 @@
 """View-dependent tessellation: as fine as the view needs, exact normals, no cracks.
 
 Each surface gets a tensor grid, uniform inside each knot span, with a number of segments per
-span chosen from the bound on the chordal error of bilinear interpolation over a cell
-h_u x h_v:  e <= (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 8,  M the maxima of |S_uu|, |S_uv|,
+span chosen from the bound on the error of linear interpolation over the two triangles of a cell
+h_u x h_v:  e <= (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6,  M the maxima of |S_uu|, |S_uv|,
 |S_vv| over the span (estimated from a sample of second derivatives, times a safety factor;
 tests measure the real error against dense sampling).  The tolerance is in world units, or in
 pixels given a camera and an image size (converted at the span's nearest depth).  Surfaces that
@@ -82,11 +82,12 @@ def _span_samples(knots, degree, n_ctrl, k=SAMPLES):
     return a, b, (a[:, None] + (b - a)[:, None] * f[None, :])
 
 
-def segment_counts(surface, tol_fn, k=SAMPLES):
-    """Segments per knot span in u and v so that the chordal error bound stays under tolerance.
-
-    tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
-    """
+def _density_samples(surface, k=SAMPLES):
+    """View-independent part of the density bound, cached on the surface: spans, sample points
+    (mu, k, mv, k, 3) and the sampled maxima of |S_uu|, |S_uv|, |S_vv| per span pair (x SAFETY)."""
+    cache = getattr(surface, "_density_cache", None)
+    if cache is not None and cache[0] == k:
+        return cache[1]
     nu, nv = surface.shape
     au, bu, su = _span_samples(surface.knots_u, surface.degree_u, nu, k)
     av, bv, sv = _span_samples(surface.knots_v, surface.degree_v, nv, k)
@@ -97,19 +98,30 @@ def segment_counts(surface, tol_fn, k=SAMPLES):
         m = np.linalg.norm(x, axis=-1).reshape(mu, k, mv, k)
         return m.max(axis=(1, 3)) * SAFETY
 
-    Muu, Muv, Mvv = span_max(D[2, 0]), span_max(D[1, 1]), span_max(D[0, 2])
-    P = D[0, 0].reshape(mu, k, mv, k, 3)
+    out = (au, bu, av, bv, D[0, 0].reshape(mu, k, mv, k, 3), span_max(D[2, 0]), span_max(D[1, 1]), span_max(D[0, 2]))
+    surface._density_cache = (k, out)
+    return out
+
+
+def segment_counts(surface, tol_fn, k=SAMPLES):
+    """Segments per knot span in u and v so that the chordal error bound stays under tolerance.
+
+    tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
+    """
+    au, bu, av, bv, P, Muu, Muv, Mvv = _density_samples(surface, k)
     tol = tol_fn(P).min(axis=(1, 3))  # (mu, mv)
     Lu = (bu - au)[:, None]
     Lv = (bv - av)[None, :]
-    # split the error budget: a quarter to each pure term, half to the cross term
+    # Linear interpolation over a triangle of the cell errs by at most max_e (e^T D2 e) / 6 over its
+    # edges e, the diagonal (h_u, h_v) being the worst: (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6.
+    # Split the budget 6 tol: a quarter to each pure term, half to the cross term.
     with np.errstate(divide="ignore", invalid="ignore"):
-        hu = np.where(Muu > 0, np.sqrt(2.0 * tol / Muu), np.inf)
-        hv = np.where(Mvv > 0, np.sqrt(2.0 * tol / Mvv), np.inf)
+        hu = np.where(Muu > 0, np.sqrt(1.5 * tol / Muu), np.inf)
+        hv = np.where(Mvv > 0, np.sqrt(1.5 * tol / Mvv), np.inf)
         hu = np.minimum(hu, Lu)
         hv = np.minimum(hv, Lv)
         cross = 2 * hu * hv * Muv
-        shrink = np.where(cross > 4 * tol, np.sqrt(4 * tol / np.maximum(cross, 1e-300)), 1.0)
+        shrink = np.where(cross > 3 * tol, np.sqrt(3 * tol / np.maximum(cross, 1e-300)), 1.0)
         hu, hv = hu * shrink, hv * shrink
         cu = np.ceil(Lu / hu - 1e-9)
         cv = np.ceil(Lv / hv - 1e-9)
@@ -253,8 +265,12 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     counts = [segment_counts(s, tol_fn) if keep[i] else None for i, s in enumerate(surfaces)]
 
     # surfaces sharing a boundary: same segments per span along it
-    if sharing is None:
-        sharing = shared_edges(surfaces)
+    if sharing is None:  # view-independent: cached on the scene
+        cached = getattr(scene, "_shared_edges_cache", None)
+        if cached is None or cached[0] != len(surfaces):
+            cached = (len(surfaces), shared_edges(surfaces))
+            scene._shared_edges_cache = cached
+        sharing = cached[1]
     uf = _UnionFind(2 * len(surfaces))  # node 2i: u direction of surface i, 2i+1: v direction
     for a, ea, b, eb, _ in sharing:
         da, db = EDGE_DIR[ea], EDGE_DIR[eb]
@@ -290,14 +306,15 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
                             f"({n_vert} vertices) , above the memory budget of {budget / 1e9:.2f} GB "
                             "(raise the tolerance or GBUFFER_NPR_MEMORY_BUDGET)")
 
+    params = {i: (_params(*c[0]), _params(*c[1])) for i, c in enumerate(counts) if c is not None}
+    bases = _batched_bases(surfaces, params)
     pos, nrm, uvs, parts, surf, tris, grids = [], [], [], [], [], [], []
     offset = 0
     for i, s in enumerate(surfaces):
         if counts[i] is None:
             continue
-        (au, bu, cu), (av, bv, cv) = counts[i]
-        us, vs = _params(au, bu, cu), _params(av, bv, cv)
-        P, N = s.points_normals_grid(us, vs)
+        us, vs = params[i]
+        P, N = s.points_normals_grid(us, vs, *bases[i])
         nu_, nv_ = len(us), len(vs)
         U, V = np.meshgrid(us, vs, indexing="ij")
         idx = np.arange(nu_ * nv_, dtype=np.int64).reshape(nu_, nv_) + offset
@@ -318,6 +335,31 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
                 np.concatenate(surf), np.concatenate(tris).astype(np.uint32), grids)
     _weld(mesh, sharing)
     return mesh
+
+
+def _batched_bases(surfaces, params):
+    """Basis matrices (value and first derivative) for every surface's grid parameters, computed
+    in one vectorised call per distinct (knot vector, degree): models of many Bezier patches
+    share one knot vector, so this replaces hundreds of small calls by a few large ones."""
+    from .nurbs.basis import basis_matrix
+
+    groups: dict = {}
+    for i, (us, vs) in params.items():
+        s = surfaces[i]
+        for d, t in ((0, us), (1, vs)):
+            knots = s.knots_u if d == 0 else s.knots_v
+            deg = s.degree_u if d == 0 else s.degree_v
+            n = s.shape[d]
+            groups.setdefault((knots.tobytes(), deg, n), []).append((i, d, t, knots))
+    out = {i: [None, None] for i in params}
+    for (_, deg, n), items in groups.items():
+        allt = np.concatenate([t for _, _, t, _ in items])
+        B = basis_matrix(items[0][3], deg, n, allt, 1)
+        start = 0
+        for i, d, t, _ in items:
+            out[i][d] = B[:, start : start + len(t)]
+            start += len(t)
+    return out
 
 
 def _edge_vertices(g: SurfaceGrid, edge: int) -> np.ndarray:

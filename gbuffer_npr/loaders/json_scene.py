@@ -8,6 +8,7 @@ import numpy as np
 
 from ..camera import Camera
 from ..errors import InputError
+from ..nurbs.surface import MAX_MAGNITUDE
 from ..scene import Light, Material, Part, Scene, Style
 from .common import make_surface
 
@@ -39,6 +40,8 @@ def _num(x, where, name):
         raise InputError(f"{where}: {name} is too large") from None
     if not math.isfinite(v):
         raise InputError(f"{where}: {name} must be finite, got {x!r}")
+    if abs(v) > MAX_MAGNITUDE:
+        raise InputError(f"{where}: {name} = {v:.3g} is beyond the supported magnitude {MAX_MAGNITUDE:.0e}")
     return v
 
 
@@ -184,6 +187,8 @@ def parse_scene(doc, path: str = "<scene>") -> Scene:
             if s is not None:
                 surfaces.append(s)
         parts.append(Part(name=pname, surfaces=surfaces, material=material))
+    if not any(p.surfaces for p in parts):
+        raise InputError(f"{path}: no usable surface (every surface was skipped as degenerate)")
     return Scene(parts=parts, camera=camera, light=light, background=background, style=style, source=path)
 
 

@@ -13,6 +13,13 @@ from ..errors import InputError
 from .basis import basis_ders, basis_matrix, find_span, greville, multiplicities
 
 
+#: Largest magnitude accepted for coordinates, weights and knots: squared distances stay finite in
+#: float32 on the GPU (1e30 < 3.4e38) and products of derivatives finite in float64.
+MAX_MAGNITUDE = 1e15
+#: Smallest weight accepted (weights are scale-free, so this bounds the weight ratio at 1e30).
+MIN_WEIGHT = 1e-15
+
+
 def _fail(where: str, msg: str):
     raise InputError(f"{where}: {msg}" if where else msg)
 
@@ -29,6 +36,8 @@ def _check_knots(knots, degree: int, n_ctrl: int, name: str, where: str) -> np.n
         _fail(where, f"{name} has {k.shape[0]} knots, want {want} (control points {n_ctrl} + degree {degree} + 1)")
     if not np.all(np.isfinite(k)):
         _fail(where, f"{name} contains NaN or infinite values")
+    if np.abs(k).max() > MAX_MAGNITUDE:
+        _fail(where, f"{name} has a knot of magnitude {np.abs(k).max():.3g}, above the supported {MAX_MAGNITUDE:.0e}")
     if np.any(np.diff(k) < 0):
         i = int(np.nonzero(np.diff(k) < 0)[0][0])
         _fail(where, f"{name} is not non-decreasing (knot {i + 1} = {k[i + 1]!r} < knot {i} = {k[i]!r})")
@@ -114,6 +123,10 @@ class NurbsSurface:
             _fail(where, f"control_points grid {nu} x {nv} is too small for degrees ({p}, {q}): need at least {p + 1} x {q + 1}")
         if not np.all(np.isfinite(P)):
             _fail(where, "control_points contain NaN or infinite values")
+        if np.abs(P).max() > MAX_MAGNITUDE:
+            i, j, c = np.unravel_index(int(np.argmax(np.abs(P))), P.shape)
+            _fail(where, f"control point [{i}][{j}] has a coordinate {P[i, j, c]:.3g}, beyond the supported "
+                         f"+-{MAX_MAGNITUDE:.0e} (rescale the model)")
         if weights is None:
             W = np.ones((nu, nv))
         else:
@@ -128,6 +141,10 @@ class NurbsSurface:
             if np.any(W <= 0):
                 i, j = np.argwhere(W <= 0)[0]
                 _fail(where, f"weights must be > 0, weight [{i}][{j}] is {W[i, j]!r}")
+            if W.max() > MAX_MAGNITUDE or W.min() < MIN_WEIGHT:
+                i, j = np.argwhere((W > MAX_MAGNITUDE) | (W < MIN_WEIGHT))[0]
+                _fail(where, f"weight [{i}][{j}] = {W[i, j]:.3g} is outside the supported range "
+                             f"[{MIN_WEIGHT:.0e}, {MAX_MAGNITUDE:.0e}]")
         self.degree_u, self.degree_v = p, q
         self.knots_u = _check_knots(knots_u, p, nu, "knots_u", where)
         self.knots_v = _check_knots(knots_v, q, nv, "knots_v", where)
@@ -190,21 +207,27 @@ class NurbsSurface:
         G = self._Pw_cf[:, iu[:, :, None], iv[:, None, :]]  # (4, N, p+1, q+1)
         out = {}
         for k in range(order + 1):
-            T = np.einsum("an,cnab->cnb", Du[k], G, optimize=True)
+            T = np.einsum("an,cnab->cnb", Du[k], G)
             for l in range(order + 1 - k):
-                out[k, l] = np.einsum("bn,cnb->cn", Dv[l], T, optimize=True)
+                out[k, l] = np.einsum("bn,cnb->cn", Dv[l], T)
         return out
 
-    def _homog_grid(self, us, vs, order):
-        """Homogeneous derivatives on the tensor grid us x vs: dict -> (4, len(us), len(vs))."""
+    def _homog_grid(self, us, vs, order, Bu=None, Bv=None):
+        """Homogeneous derivatives on the tensor grid us x vs: dict -> (4, len(us), len(vs)).
+
+        Bu, Bv: precomputed `basis_matrix` results (callers batching many surfaces)."""
         nu, nv = self.shape
-        Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, order)
-        Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, order)
+        if Bu is None:
+            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, order)
+        if Bv is None:
+            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, order)
         out = {}
+        Nu, Nv = Bu.shape[1], Bv.shape[1]
+        P2 = self.Pw.reshape(nu, nv * 4)  # two plain 2-D products per derivative (BLAS-friendly)
         for k in range(order + 1):
-            T = np.matmul(Bu[k], self._Pw_cf)  # (4, Nu, nv)
+            T = (Bu[k] @ P2).reshape(Nu, nv, 4).transpose(2, 0, 1).reshape(4 * Nu, nv)
             for l in range(order + 1 - k):
-                out[k, l] = np.matmul(T, Bv[l].T)  # (4, Nu, Nv)
+                out[k, l] = (T @ Bv[l].T).reshape(4, Nu, Nv)
         return out
 
     @property
@@ -268,16 +291,35 @@ class NurbsSurface:
         S = self._rational(self._homog_scattered(uf, vf, 1), 1)
         return _last(self._unit_normals(uf, vf, S[1, 0], S[0, 1])).reshape(*shape, 3)
 
-    def points_normals_grid(self, us, vs) -> tuple[np.ndarray, np.ndarray]:
-        """Points and unit normals on the grid us x vs, each (len(us), len(vs), 3)."""
+    def points_normals_grid(self, us, vs, Bu=None, Bv=None) -> tuple[np.ndarray, np.ndarray]:
+        """Points and unit normals on the grid us x vs, each (len(us), len(vs), 3).
+
+        Bu, Bv: optional precomputed `basis_matrix(knots, degree, n, params, 1)` arrays."""
         us = np.asarray(us, dtype=np.float64).ravel()
         vs = np.asarray(vs, dtype=np.float64).ravel()
-        S = self._rational(self._homog_grid(us, vs, 1), 1)
+        A = self._homog_grid(us, vs, 1, Bu, Bv)
         nu_, nv_ = len(us), len(vs)
-        U = np.repeat(us, nv_)
-        V = np.tile(vs, nu_)
-        n = self._unit_normals(U, V, S[1, 0].reshape(3, -1), S[0, 1].reshape(3, -1))
-        return _last(S[0, 0]), _last(n.reshape(3, nu_, nv_))
+        # w S_u = A_u - w_u S and w S_v = A_v - w_v S: same directions as S_u, S_v (w > 0), fewer divisions
+        inv = 1.0 / A[0, 0][3]
+        S = A[0, 0][:3] * inv
+        a = A[1, 0][:3] - A[1, 0][3] * S
+        b = A[0, 1][:3] - A[0, 1][3] * S
+        Lu, Lv, du, dv = self._grid_boundary_info(us, vs)
+        n = self._unit_normals(None, None, a.reshape(3, -1), b.reshape(3, -1),
+                               info=(Lu, Lv, du, dv, us, vs))
+        return _last(S), _last(n.reshape(3, nu_, nv_))
+
+    def _grid_boundary_info(self, us, vs):
+        """Span widths and inward boundary directions on the grid axes, broadcast to (Nu*Nv,)."""
+        nu, nv = self.shape
+        su = find_span(self.knots_u, self.degree_u, nu, us)
+        sv = find_span(self.knots_v, self.degree_v, nv, vs)
+        Lu = self.knots_u[su + 1] - self.knots_u[su]
+        Lv = self.knots_v[sv + 1] - self.knots_v[sv]
+        (u0, u1), (v0, v1) = self.domain
+        du = np.where(us <= u0 + 1e-12 * (u1 - u0), 1.0, np.where(us >= u1 - 1e-12 * (u1 - u0), -1.0, 0.0))
+        dv = np.where(vs <= v0 + 1e-12 * (v1 - v0), 1.0, np.where(vs >= v1 - 1e-12 * (v1 - v0), -1.0, 0.0))
+        return Lu, Lv, du, dv
 
     def _span_widths(self, u, v):
         nu, nv = self.shape
@@ -285,30 +327,63 @@ class NurbsSurface:
         sv = find_span(self.knots_v, self.degree_v, nv, v)
         return self.knots_u[su + 1] - self.knots_u[su], self.knots_v[sv + 1] - self.knots_v[sv]
 
-    def _unit_normals(self, u, v, Su, Sv):
-        """Unit normals from first derivatives (component-first (3, N)), degenerate points mended."""
+    def _unit_normals(self, u, v, Su, Sv, info=None):
+        """Unit normals from first derivatives (component-first (3, N)), degenerate points mended.
+
+        Su, Sv may be scaled by any common positive factor per point (w for rational surfaces).
+        info: (Lu, Lv, du, dv, us, vs) on grid axes, for tensor grids (u, v are then None).
+        """
         n = _cross(Su, Sv)
-        (u0, u1), (v0, v1) = self.domain
-        Lu, Lv = self._span_widths(u, v)
-        nn = _norm(n)
-        # scale-free size of the parameter cell's image
-        scale = (_norm(Su) * Lu + _norm(Sv) * Lv) ** 2
-        tiny_u = 1e-12 * (u1 - u0)
-        tiny_v = 1e-12 * (v1 - v0)
-        du = np.where(u <= u0 + tiny_u, 1.0, np.where(u >= u1 - tiny_u, -1.0, 0.0))
-        dv = np.where(v <= v0 + tiny_v, 1.0, np.where(v >= v1 - tiny_v, -1.0, 0.0))
+        nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+        deg = self._degenerate_boundaries()
+        if info is None:
+            (u0, u1), (v0, v1) = self.domain
+            Lu, Lv = self._span_widths(u, v)
+            du = np.where(u <= u0 + 1e-12 * (u1 - u0), 1.0, np.where(u >= u1 - 1e-12 * (u1 - u0), -1.0, 0.0))
+            dv = np.where(v <= v0 + 1e-12 * (v1 - v0), 1.0, np.where(v >= v1 - 1e-12 * (v1 - v0), -1.0, 0.0))
+        else:  # tensor grid: broadcast axis data, flattened row-major (u slow, v fast)
+            Lu_a, Lv_a, du_a, dv_a, us, vs = info
+            Nu, Nv = len(us), len(vs)
+            Lu = np.repeat(Lu_a, Nv)
+            Lv = np.tile(Lv_a, Nu)
+            du = np.repeat(du_a, Nv)
+            dv = np.tile(dv_a, Nu)
+            u = np.repeat(us, Nv)
+            v = np.tile(vs, Nu)
+        # only boundaries whose control row is (nearly) collapsed can need the limit normal
+        du = np.where(((du > 0) & deg[0]) | ((du < 0) & deg[1]), du, 0.0)
+        dv = np.where(((dv > 0) & deg[2]) | ((dv < 0) & deg[3]), dv, 0.0)
         on_boundary = (du != 0) | (dv != 0)
-        suspect = on_boundary | (nn * Lu * Lv <= 1e-8 * scale)
+        # scale-free singularity test: |n| Lu Lv against (|Su| Lu)^2 + (|Sv| Lv)^2, in squares
+        su2 = (Su[0] * Su[0] + Su[1] * Su[1] + Su[2] * Su[2]) * (Lu * Lu)
+        sv2 = (Sv[0] * Sv[0] + Sv[1] * Sv[1] + Sv[2] * Sv[2]) * (Lv * Lv)
+        s2 = su2 + sv2
+        suspect = on_boundary | (nn2 * (Lu * Lu) * (Lv * Lv) <= 1e-16 * s2 * s2)
         if np.any(suspect):
             idx = np.nonzero(suspect)[0]
             n[:, idx] = self._limit_normals(u[idx], v[idx], du[idx], dv[idx], n[:, idx], on_boundary[idx],
                                             Lu[idx], Lv[idx])
-            nn = _norm(n)
-        bad = ~(nn > 0) | ~np.isfinite(nn)
+            nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+        bad = ~(nn2 > 0) | ~np.isfinite(nn2)
         if np.any(bad):  # a surface collapsed to a point: any unit vector (loaders warn about it)
             n[:, bad] = np.array([[0.0], [0.0], [1.0]])
-            nn[bad] = 1.0
-        return n / nn
+            nn2[bad] = 1.0
+        n *= 1.0 / np.sqrt(nn2)
+        return n
+
+    def _degenerate_boundaries(self) -> tuple:
+        """(u0, u1, v0, v1): True where that boundary's control row is shorter than 5% of the
+        control net's size, i.e. collapsed or nearly so (a pole, the Newell lid knob's top row)."""
+        cached = getattr(self, "_deg_cache", None)
+        if cached is None:
+            P = self.control_points
+            size = float(np.linalg.norm(np.ptp(P.reshape(-1, 3), axis=0))) or 1.0
+
+            def short(row):
+                return float(np.linalg.norm(np.diff(row, axis=0), axis=-1).sum()) < 0.05 * size
+            cached = (short(P[0]), short(P[-1]), short(P[:, 0]), short(P[:, -1]))
+            self._deg_cache = cached
+        return cached
 
     def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv):
         """Limit of S_u x S_v moving from (u, v) into the domain along d = (du, dv).
