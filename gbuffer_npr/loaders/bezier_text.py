@@ -30,6 +30,12 @@ def _read_text(path: str) -> list[str]:
     return text.splitlines()
 
 
+def _r(tok: str, limit: int = 40) -> str:
+    """repr of a token from the file, clipped so an error message stays one short line."""
+    r = repr(tok)
+    return r if len(r) <= limit else r[: limit - 3] + "..."
+
+
 def _floats(tokens, path, lineno, count):
     if len(tokens) != count:
         raise InputError(f"{path}, line {lineno}: expected {count} numbers, got {len(tokens)}")
@@ -38,9 +44,9 @@ def _floats(tokens, path, lineno, count):
         try:
             v = float(t)
         except ValueError:
-            raise InputError(f"{path}, line {lineno}: {t!r} is not a number") from None
+            raise InputError(f"{path}, line {lineno}: {_r(t)} is not a number") from None
         if not math.isfinite(v):
-            raise InputError(f"{path}, line {lineno}: {t!r} is not finite")
+            raise InputError(f"{path}, line {lineno}: {_r(t)} is not finite")
         out.append(v)
     return out
 
@@ -49,7 +55,7 @@ def _int(tok, path, lineno, what, lo=0, hi=None):
     try:
         v = int(tok)
     except ValueError:
-        raise InputError(f"{path}, line {lineno}: {what} {tok!r} is not an integer") from None
+        raise InputError(f"{path}, line {lineno}: {what} {_r(tok)} is not an integer") from None
     if v < lo or (hi is not None and v > hi):
         raise InputError(f"{path}, line {lineno}: {what} {v} is out of range [{lo}, {hi}]")
     return v

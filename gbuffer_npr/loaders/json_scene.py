@@ -20,15 +20,25 @@ MATERIAL_KEYS = {"type", "color"}
 SURFACE_KEYS = {"degree_u", "degree_v", "knots_u", "knots_v", "control_points", "weights"}
 
 
+def _r(x, limit: int = 40) -> str:
+    """repr of a value from the file, clipped so an error message stays one short line."""
+    r = repr(x)
+    return r if len(r) <= limit else r[: limit - 3] + "..."
+
+
+def _clip(msg: str, limit: int = 200) -> str:
+    return msg if len(msg) <= limit else msg[: limit - 3] + "..."
+
+
 def _keys(obj, allowed, where, required=()):
     if not isinstance(obj, dict):
         raise InputError(f"{where}: expected an object, got {type(obj).__name__}")
     unknown = sorted(set(obj) - allowed)
     if unknown:
-        raise InputError(f"{where}: unknown key {unknown[0]!r} (allowed: {', '.join(sorted(allowed))})")
+        raise InputError(f"{where}: unknown key {_r(unknown[0])} (allowed: {', '.join(sorted(allowed))})")
     for k in required:
         if k not in obj:
-            raise InputError(f"{where}: missing key {k!r}")
+            raise InputError(f"{where}: missing key {_r(k)}")
 
 
 def _num(x, where, name):
@@ -39,7 +49,7 @@ def _num(x, where, name):
     except OverflowError:
         raise InputError(f"{where}: {name} is too large") from None
     if not math.isfinite(v):
-        raise InputError(f"{where}: {name} must be finite, got {x!r}")
+        raise InputError(f"{where}: {name} must be finite, got {_r(x)}")
     if abs(v) > MAX_MAGNITUDE:
         raise InputError(f"{where}: {name} = {v:.3g} is beyond the supported magnitude {MAX_MAGNITUDE:.0e}")
     return v
@@ -79,7 +89,7 @@ def parse_camera(c, where) -> Camera:
         kw["up"] = _vec3(c["up"], where, "up")
     proj = c.get("projection", "perspective")
     if proj not in ("perspective", "orthographic"):
-        raise InputError(f"{where}: projection must be 'perspective' or 'orthographic', got {proj!r}")
+        raise InputError(f"{where}: projection must be 'perspective' or 'orthographic', got {_r(proj)}")
     kw["projection"] = proj
     for k in ("fov_y_deg", "ortho_height", "near", "far"):
         if k in c and c[k] is not None:
@@ -87,7 +97,7 @@ def parse_camera(c, where) -> Camera:
     try:
         return Camera(**kw)
     except InputError as e:
-        raise InputError(f"{where}: {str(e).removeprefix('camera: ')}") from None
+        raise InputError(f"{where}: {_clip(str(e).removeprefix('camera: '))}") from None
 
 
 def parse_style(s, where) -> Style:
@@ -115,15 +125,15 @@ def parse_style(s, where) -> Style:
     try:
         return Style(**kw)
     except InputError as e:
-        raise InputError(f"{where}: {e}") from None
+        raise InputError(f"{where}: {_clip(str(e))}") from None
 
 
 def parse_scene(doc, path: str = "<scene>") -> Scene:
     _keys(doc, TOP_KEYS, path, required=("parts",))
     if "format" in doc and doc["format"] != "gbuffer-npr-scene":
-        raise InputError(f"{path}: format must be 'gbuffer-npr-scene', got {doc['format']!r}")
+        raise InputError(f"{path}: format must be 'gbuffer-npr-scene', got {_r(doc['format'])}")
     if "version" in doc and (isinstance(doc["version"], bool) or doc["version"] != 1):
-        raise InputError(f"{path}: version {doc['version']!r} is not supported (this reader knows version 1)")
+        raise InputError(f"{path}: version {_r(doc['version'])} is not supported (this reader knows version 1)")
     camera = parse_camera(doc["camera"], f"{path}, camera") if doc.get("camera") is not None else None
     light = Light()
     if "light" in doc:
@@ -137,7 +147,7 @@ def parse_scene(doc, path: str = "<scene>") -> Scene:
         try:
             light = Light(**kw)
         except InputError as e:
-            raise InputError(f"{lw}: {e}") from None
+            raise InputError(f"{lw}: {_clip(str(e))}") from None
     background = (1.0, 1.0, 1.0)
     if "background" in doc:
         background = _vec3(doc["background"], path, "background")
@@ -151,7 +161,7 @@ def parse_scene(doc, path: str = "<scene>") -> Scene:
     n_surface = 0
     for pi, pd in enumerate(parts_doc, start=1):
         pname = pd.get("name", f"part{pi}") if isinstance(pd, dict) else f"part{pi}"
-        pw = f"{path}, part {pi} ({pname!r})" if isinstance(pname, str) else f"{path}, part {pi}"
+        pw = f"{path}, part {pi} ({_r(pname)})" if isinstance(pname, str) else f"{path}, part {pi}"
         _keys(pd, PART_KEYS, pw, required=("surfaces",))
         if not isinstance(pname, str):
             raise InputError(f"{pw}: name must be a string")
@@ -167,7 +177,7 @@ def parse_scene(doc, path: str = "<scene>") -> Scene:
             try:
                 material = Material(**kw)
             except InputError as e:
-                raise InputError(f"{mw}: {e}") from None
+                raise InputError(f"{mw}: {_clip(str(e))}") from None
         sd_list = pd["surfaces"]
         if not isinstance(sd_list, list) or not sd_list:
             raise InputError(f"{pw}: surfaces must be a non-empty list")
@@ -178,7 +188,7 @@ def parse_scene(doc, path: str = "<scene>") -> Scene:
             _keys(sd, SURFACE_KEYS, sw, required=("degree_u", "degree_v", "knots_u", "knots_v", "control_points"))
             for k in ("degree_u", "degree_v"):
                 if isinstance(sd[k], bool) or not isinstance(sd[k], int):
-                    raise InputError(f"{sw}: {k} must be an integer, got {sd[k]!r}")
+                    raise InputError(f"{sw}: {k} must be an integer, got {_r(sd[k])}")
             ku = _numeric_array(sd["knots_u"], sw, "knots_u", 1)
             kv = _numeric_array(sd["knots_v"], sw, "knots_v", 1)
             cp = _numeric_array(sd["control_points"], sw, "control_points", 3)
