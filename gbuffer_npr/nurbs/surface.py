@@ -463,25 +463,50 @@ class NurbsSurface:
         s.control_points = Q[..., :3] / Q[..., 3:4]
         return s
 
-    def refine(self, new_u=(), new_v=()) -> "NurbsSurface":
-        """Knot refinement: insert every value of new_u and new_v (repeats insert repeatedly)."""
+    def refine(self, new_u=(), new_v=(), max_bytes: int | None = None) -> "NurbsSurface":
+        """Knot refinement: insert every value of new_u and new_v (repeats insert repeatedly).
+
+        The refined control net's size is checked against the memory budget before any insertion
+        (`limits.check_control_net`; ResourceError with the estimate)."""
+        from ..limits import check_control_net
+
+        new_u = np.sort(np.asarray(new_u, float).ravel())
+        new_v = np.sort(np.asarray(new_v, float).ravel())
+        for name, vals, U in (("u", new_u, self.knots_u), ("v", new_v, self.knots_v)):
+            if len(vals) and not (np.all(np.isfinite(vals)) and vals[0] >= U[0] and vals[-1] <= U[-1]):
+                _fail(self.where, f"refine: {name} knots must be finite and within [{U[0]!r}, {U[-1]!r}]")
+        nu, nv = self.shape
+        check_control_net(nu + len(new_u), nv + len(new_v), self.where, max_bytes)
         s = self
-        for x in np.sort(np.asarray(new_u, float)):
+        for x in new_u:
             s = s._insert_once("u", float(x))
-        for x in np.sort(np.asarray(new_v, float)):
+        for x in new_v:
             s = s._insert_once("v", float(x))
         return s
 
-    def refine_uniform(self, per_span_u: int, per_span_v: int) -> "NurbsSurface":
-        """Split every non-empty knot span into per_span equal parts by knot insertion."""
+    def refine_uniform(self, per_span_u: int, per_span_v: int, max_bytes: int | None = None) -> "NurbsSurface":
+        """Split every non-empty knot span into per_span equal parts by knot insertion.
+
+        The refined net's size is checked against the memory budget before the new knots are
+        even listed (`limits.check_control_net`)."""
+        from ..limits import check_control_net
+
+        for name, k in (("per_span_u", per_span_u), ("per_span_v", per_span_v)):
+            if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 1:
+                _fail(self.where, f"refine_uniform: {name} must be an integer >= 1, got {k!r}")
+        nu, nv = self.shape
+        spans_u = len(np.unique(self.knots_u[self.degree_u : nu + 1])) - 1
+        spans_v = len(np.unique(self.knots_v[self.degree_v : nv + 1])) - 1
+        check_control_net(nu + spans_u * (int(per_span_u) - 1), nv + spans_v * (int(per_span_v) - 1),
+                          self.where, max_bytes)
+
         def extra(U, p, n, k):
             ks = np.unique(U[p : n + 1])
             a, b = ks[:-1], ks[1:]
             f = np.arange(1, k)[None, :] / k
             return (a[:, None] + (b - a)[:, None] * f).ravel()
-        nu, nv = self.shape
         return self.refine(extra(self.knots_u, self.degree_u, nu, per_span_u),
-                           extra(self.knots_v, self.degree_v, nv, per_span_v))
+                           extra(self.knots_v, self.degree_v, nv, per_span_v), max_bytes)
 
     # ------------------------------------------------------------------ boundaries
     def boundary_curves(self) -> dict:
