@@ -364,12 +364,59 @@ class NurbsSurface:
             n[:, idx] = self._limit_normals(u[idx], v[idx], du[idx], dv[idx], n[:, idx], on_boundary[idx],
                                             Lu[idx], Lv[idx])
             nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+        if any(deg):
+            self._mend_near_collapsed(u, v, n, Lu, Lv)
+            nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
         bad = ~(nn2 > 0) | ~np.isfinite(nn2)
         if np.any(bad):  # a surface collapsed to a point: any unit vector (loaders warn about it)
             n[:, bad] = np.array([[0.0], [0.0], [1.0]])
             nn2[bad] = 1.0
         n *= 1.0 / np.sqrt(nn2)
         return n
+
+    ZONE = 0.05  # fraction of the first span next to a nearly collapsed row where its artefact is removed
+
+    def _mend_near_collapsed(self, u, v, n, Lu, Lv):
+        """Remove the artefact of a nearly (not exactly) collapsed boundary row next to it, in place.
+
+        A row of control points spread over ~1e-3 of the patch instead of repeated (the Newell lid
+        knob's top row) adds a constant term n0_b = S_u x S_v(boundary) to the normal near that
+        boundary; within 1e-3 of the row it dominates and the normal of the data flips, though the
+        surface meant is a clean pole.  There we use S_u x S_v - f(h) n0_b, the normal of the surface
+        with the row collapsed to first order, faded out linearly (f = 1 - h / (ZONE L)) so it joins the
+        exact normal at ZONE of the span.  Exactly collapsed rows (true poles) have n0_b ~ 0: untouched.
+        """
+        (u0, u1), (v0, v1) = self.domain
+        deg = self._degenerate_boundaries()
+        for k, (flag, t, t_end, L, is_u) in enumerate(((deg[0], u, u0, Lu, True), (deg[1], u, u1, Lu, True),
+                                                       (deg[2], v, v0, Lv, False), (deg[3], v, v1, Lv, False))):
+            if not flag:
+                continue
+            h = np.abs(t - t_end)
+            zone = (h < self.ZONE * L) & (h > 0)
+            if not np.any(zone):
+                continue
+            idx = np.nonzero(zone)[0]
+            ub = np.full(idx.size, t_end) if is_u else u[idx]
+            vb = v[idx] if is_u else np.full(idx.size, t_end)
+            Sb = self._rational(self._homog_scattered(ub, vb, 2), 2)
+            n0b = _cross(Sb[1, 0], Sb[0, 1])
+            step = (1.0 if k % 2 == 0 else -1.0) * L[idx]
+            a1 = step * Sb[2, 0] if is_u else step * Sb[1, 1]
+            b1 = step * Sb[1, 1] if is_u else step * Sb[0, 2]
+            t1 = _cross(Sb[1, 0], b1) + _cross(a1, Sb[0, 1])
+            m0, m1 = _norm(n0b), _norm(t1)
+            artefact = (m0 < 1e-2 * m1) & (m0 > 1e-10 * m1)
+            if not np.any(artefact):
+                continue
+            idx, n0b = idx[artefact], n0b[:, artefact]
+            Si = self._rational(self._homog_scattered(u[idx], v[idx], 1), 1)
+            raw = _cross(Si[1, 0], Si[0, 1])
+            f = 1.0 - h[idx] / (self.ZONE * L[idx])
+            mended = raw - f * n0b
+            # keep the caller's scaling (grid callers pass w S_u, w S_v): rescale to its magnitude
+            scale = _norm(n[:, idx]) / np.maximum(_norm(mended), 1e-300)
+            n[:, idx] = mended * scale
 
     def _degenerate_boundaries(self) -> tuple:
         """(u0, u1, v0, v1): True where that boundary's control row is shorter than 5% of the
