@@ -118,7 +118,8 @@ def mutated_bytes(draw, fmt: str):
             k = draw(st.integers(0, min(len(spans) - 1, 3) if op == "count" else len(spans) - 1))
             a, b_ = spans[k]
             if op == "count":
-                old = int(float(data[a:b_]))
+                old = float(data[a:b_])
+                old = int(old) if abs(old) < 1e12 else 7
                 tok = str(draw(st.sampled_from([old + 1, old - 1, 0, 2 * old, old * 1000, -old, 10**9]))).encode()
             else:
                 tok = draw(st.sampled_from(EVIL_TOKENS))

@@ -57,7 +57,7 @@ def _int(tok, path, lineno, what, lo=0, hi=None):
     except ValueError:
         raise InputError(f"{path}, line {lineno}: {what} {_r(tok)} is not an integer") from None
     if v < lo or (hi is not None and v > hi):
-        raise InputError(f"{path}, line {lineno}: {what} {v} is out of range [{lo}, {hi}]")
+        raise InputError(f"{path}, line {lineno}: {what} {_r(tok).strip(chr(39))} is out of range [{lo}, {hi}]")
     return v
 
 

@@ -1,0 +1,240 @@
+"""Nothing lost: outputs are written atomically, a failed or killed run leaves an existing
+--out as it was, and loading never executes anything from a file.
+
+The kill test is deterministic: a subprocess writes a large npz through gbuffer_npr.io; the test
+polls for the temporary file, freezes the writer with SIGSTOP while the data is half on disk,
+checks the target, then SIGKILLs it.
+"""
+from __future__ import annotations
+
+import ast
+import glob
+import hashlib
+import json
+import os
+import pickle
+import signal
+import subprocess
+import sys
+import textwrap
+import time
+
+import numpy as np
+import pytest
+
+from gbuffer_npr.io import atomic_write_bytes, read_npz, write_json, write_npz, write_png, write_text
+
+from hard_cases.scenes import sphere, write_json_scene
+
+PKG = os.path.join(os.path.dirname(__file__), "..", "gbuffer_npr")
+PY = sys.executable
+
+
+def _digest(path) -> str:
+    with open(path, "rb") as f:
+        return hashlib.sha256(f.read()).hexdigest()
+
+
+def _cli(*args, env=None, timeout=120):
+    e = dict(os.environ)
+    e.update(env or {})
+    return subprocess.run([PY, "-m", "gbuffer_npr", *args], capture_output=True, text=True, env=e, timeout=timeout)
+
+
+# ---------------------------------------------------------------------------- the io layer
+def test_every_writer_replaces_whole_files_and_leaves_no_temporaries(tmp_path):
+    for name, write in [("a.png", lambda p: write_png(p, np.zeros((4, 5, 3), np.uint8))),
+                        ("a.npz", lambda p: write_npz(p, x=np.arange(3))),
+                        ("a.json", lambda p: write_json(p, {"k": 1})),
+                        ("a.txt", lambda p: write_text(p, "hello"))]:
+        p = tmp_path / name
+        p.write_bytes(b"old")
+        write(str(p))
+        assert p.read_bytes() != b"old"
+    assert sorted(os.listdir(tmp_path)) == ["a.json", "a.npz", "a.png", "a.txt"]  # no .tmp- leftovers
+
+
+def test_an_exception_during_the_write_keeps_the_old_file(tmp_path, monkeypatch):
+    p = tmp_path / "out.npz"
+    write_npz(str(p), x=np.arange(10))
+    before = _digest(p)
+
+    def boom(fd):
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", boom)
+    with pytest.raises(OSError):
+        write_npz(str(p), x=np.arange(1000))
+    assert _digest(p) == before
+    assert os.listdir(tmp_path) == ["out.npz"]  # the temporary was removed
+
+
+def test_a_missing_output_folder_is_an_input_error(tmp_path):
+    from gbuffer_npr.errors import InputError
+
+    with pytest.raises(InputError, match="does not exist"):
+        write_text(str(tmp_path / "no" / "such" / "dir.txt"), "x")
+
+
+WRITER = textwrap.dedent("""
+    import sys, numpy as np
+    from gbuffer_npr.io import write_npz
+    rng = np.random.default_rng(1)
+    # incompressible float32 so the npz is large (~50 MB) and takes a while to reach the disk
+    write_npz(sys.argv[1], normal=rng.random((2048, 2048, 3), dtype=np.float32))
+""")
+
+
+def test_sigkill_mid_write_leaves_the_old_file_intact(tmp_path):
+    target = tmp_path / "gb.npz"
+    write_npz(str(target), depth=np.full((8, 8), 3.0, np.float32))
+    before = _digest(target)
+    proc = subprocess.Popen([PY, "-c", WRITER, str(target)])
+    caught = None
+    try:
+        deadline = time.monotonic() + 120
+        while time.monotonic() < deadline and proc.poll() is None:
+            tmps = glob.glob(str(tmp_path / ".tmp-*"))
+            if tmps and os.path.getsize(tmps[0]) > 0:
+                os.kill(proc.pid, signal.SIGSTOP)  # freeze it mid-write
+                caught = (tmps[0], os.path.getsize(tmps[0]))
+                break
+            time.sleep(0.0005)
+        assert caught is not None, "the writer finished before the test saw its temporary file"
+        # frozen mid-write: the target is still the old file, byte for byte
+        assert _digest(target) == before
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait(30)
+    assert proc.returncode == -signal.SIGKILL
+    assert _digest(target) == before
+    assert set(read_npz(str(target))) == {"depth"}
+    # the partial data sits only in the temporary beside it, never at the target
+    leftovers = [f for f in os.listdir(tmp_path) if f != "gb.npz"]
+    assert all(f.startswith(".tmp-") for f in leftovers)
+
+
+# ---------------------------------------------------------------------------- failed CLI runs
+@pytest.fixture(scope="module")
+def scene_file(tmp_path_factory):
+    d = tmp_path_factory.mktemp("scene")
+    return write_json_scene(d / "ball.json", {"ball": [sphere()]},
+                            camera={"eye": [4, 3, 2], "target": [0, 0, 0], "up": [0, 0, 1], "fov_y_deg": 35})
+
+
+FAILURES = {
+    # what goes wrong -> (extra args, environment)
+    "bad scene path": (["--size", "64x64"], {}, "nosuch.json"),
+    "bad size": (["--size", "64xx"], {}, None),
+    "eye at target": (["--size", "64x64", "--eye", "0,0,0", "--target", "0,0,0"], {}, None),
+    "over the memory budget": (["--size", "64x64"], {"GBUFFER_NPR_MEMORY_BUDGET": "1000"}, None),
+}
+
+
+@pytest.mark.parametrize("command,ext", [("render", "png"), ("gbuffer", "npz"), ("edges", "npz"),
+                                         ("edges", "png"), ("silhouettes", "json"), ("silhouettes", "svg")])
+@pytest.mark.parametrize("failure", list(FAILURES))
+def test_a_failing_run_leaves_existing_out_unchanged(tmp_path, scene_file, command, ext, failure):
+    args, env, scene = FAILURES[failure]
+    out = tmp_path / f"out.{ext}"
+    out.write_bytes(b"precious old output")
+    r = _cli(command, scene or scene_file, "--out", str(out), *args, env=env)
+    assert r.returncode == 2, (r.returncode, r.stderr[-2000:])
+    assert out.read_bytes() == b"precious old output"
+    assert os.listdir(tmp_path) == [out.name]
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert len(lines) == 1 and lines[0].startswith("gbuffer-npr:") and "Traceback" not in r.stderr, r.stderr
+
+
+# ---------------------------------------------------------------------------- nothing executes
+class _Exploit:
+    def __init__(self, marker):
+        self.marker = marker
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))  # unpickling would create the marker file
+
+
+def test_npz_with_pickled_objects_is_refused_and_runs_nothing(tmp_path):
+    marker = tmp_path / "pwned"
+    evil = tmp_path / "evil.npz"
+    arr = np.empty(1, dtype=object)
+    arr[0] = _Exploit(str(marker))
+    np.savez(evil, depth=arr)
+    with pytest.raises(ValueError, match="allow_pickle"):
+        read_npz(str(evil))
+    assert not marker.exists()
+    pickle.dumps(arr)  # the payload itself is a valid pickle: the refusal is what protects us
+
+
+def _python_sources():
+    return sorted(glob.glob(os.path.join(PKG, "**", "*.py"), recursive=True))
+
+
+def _calls(tree):
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.attr if isinstance(f, ast.Attribute) else getattr(f, "id", "")
+            yield node, name
+
+
+def test_the_package_never_unpickles_or_evaluates_file_content():
+    """Static guard over every module (other issues' code included): np.load only with
+    allow_pickle=False, no pickle/marshal/shelve, no eval/exec."""
+    problems = []
+    for path in _python_sources():
+        with open(path) as f:
+            tree = ast.parse(f.read(), path)
+        rel = os.path.relpath(path, PKG)
+        for node in ast.walk(tree):
+            if isinstance(node, (ast.Import, ast.ImportFrom)):
+                names = [a.name for a in node.names] + [getattr(node, "module", None) or ""]
+                if any(n.split(".")[0] in ("pickle", "marshal", "shelve", "dill", "cloudpickle") for n in names):
+                    problems.append(f"{rel}:{node.lineno} imports a pickle module")
+        for node, name in _calls(tree):
+            if name in ("eval", "exec") and isinstance(node.func, ast.Name):
+                problems.append(f"{rel}:{node.lineno} calls {name}")
+            if name == "load" and isinstance(node.func, ast.Attribute) and getattr(node.func.value, "id", "") in ("np", "numpy"):
+                kw = {k.arg: k.value for k in node.keywords}
+                if not (isinstance(kw.get("allow_pickle"), ast.Constant) and kw["allow_pickle"].value is False):
+                    problems.append(f"{rel}:{node.lineno} np.load without allow_pickle=False")
+    assert not problems, problems
+
+
+def test_outputs_go_through_the_atomic_writers():
+    """Static guard: outside io.py no module writes a file in place (open for writing, np.save,
+    cv2.imwrite, savefig, Path.write_*), so every command's output is atomic."""
+    problems = []
+    for path in _python_sources():
+        rel = os.path.relpath(path, PKG)
+        if rel == "io.py":
+            continue
+        with open(path) as f:
+            tree = ast.parse(f.read(), path)
+        for node, name in _calls(tree):
+            if name == "open" and isinstance(node.func, ast.Name):
+                mode = node.args[1] if len(node.args) > 1 else next((k.value for k in node.keywords if k.arg == "mode"), None)
+                if isinstance(mode, ast.Constant) and isinstance(mode.value, str) and set(mode.value) & set("wax+"):
+                    problems.append(f"{rel}:{node.lineno} open(..., {mode.value!r})")
+                elif mode is not None and not isinstance(mode, ast.Constant):
+                    problems.append(f"{rel}:{node.lineno} open with a computed mode")
+            in_place = name in ("save", "savez", "savez_compressed", "savetxt", "imwrite", "savefig", "tofile",
+                                "to_csv")
+            # Path.write_text / write_bytes (a method); io.write_text called by name is the atomic one
+            in_place |= name in ("write_text", "write_bytes") and isinstance(node.func, ast.Attribute) \
+                and getattr(node.func.value, "id", "") != "io"
+            if in_place:
+                problems.append(f"{rel}:{node.lineno} {name}(...) writes in place")
+    assert not problems, problems
+
+
+def test_json_scene_loading_is_plain_data(tmp_path):
+    """A scene file cannot smuggle in anything executable: objects with odd keys are errors."""
+    from gbuffer_npr import load_scene
+    from gbuffer_npr.errors import InputError
+
+    p = tmp_path / "s.json"
+    p.write_text(json.dumps({"parts": [], "__class__": "os.system", "!!python/object": "x"}))
+    with pytest.raises(InputError, match="unknown key"):
+        load_scene(str(p))
