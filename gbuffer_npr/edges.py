@@ -1,0 +1,258 @@
+"""Edge lines from G-buffer discontinuities (Saito & Takahashi 1990; Gooch 1998 sec. 4.1.3).
+
+contour: depth discontinuities (and object against background), crease: normal angle above the
+crease angle between neighbours with no depth jump, part: part-number change with no depth
+jump.  Each discontinuity lies between two 4-neighbour pixels and is marked on one of them.
+
+The depth test is scale-free and silent on planes at any angle: it works on w = 1/z (view depth
+z) under perspective, which is an affine function of pixel position over any plane, and on w = z
+under an orthographic camera.  Between neighbours p and q the jump d = w_q - w_p is compared
+with the slope on each side (w_p - w_{p-1} and w_{q+1} - w_q): a discontinuity needs both
+mismatches (second differences) to exceed `k` pixel sizes,
+
+    min(|d - s_left|, |d - s_right|) > k * w / f_px       (perspective; k * ortho_height / H ortho).
+
+That threshold is a depth step of k pixel footprints, so it does not change with the model's
+scale or distance; a crease with a slope change below k is left to the crease test.
+
+Placement: the nearer pixel of the pair (REFERENCE "mark the nearer one").  With
+``subpixel=True`` (default) a silhouette of a smooth surface is placed on whichever pixel of the
+pair its crossing falls in: near a silhouette g = n . v goes to 0 like the square root of the
+distance to it, so g^2 is extrapolated linearly from the near pixel and its inner neighbour; when
+the zero lies more than half a pixel beyond the near pixel's centre, the farther pixel is marked.
+Marking on the near pixel alone puts line pixels up to 1 px off the true curve (p95 about
+0.93 px on a circle); the sub-pixel choice halves that.
+
+The GPU pass (shaders/edges.frag) evaluates the same float32 expressions per pixel; the masks
+agree except where an expression lands within rounding of a threshold (see tests/test_edges.py).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .gbuffer import GBuffer
+
+#: default jump threshold, in pixel footprints of depth
+DEPTH_JUMP_PX = 2.0
+
+BIT_CONTOUR, BIT_CREASE, BIT_PART = 1, 2, 4
+
+
+@dataclass
+class EdgeMaps:
+    """bool (H, W) masks, one pixel wide, before any widening; template: Curtis's ink template.
+
+    contour, crease, part, lines (their union); template: float32 (H, W) in [0, 1].
+    """
+
+    contour: np.ndarray
+    crease: np.ndarray
+    part: np.ndarray
+    lines: np.ndarray
+    template: np.ndarray
+
+    def arrays(self) -> dict:
+        """The CONTRACT arrays (contour, crease, part, lines) plus `template`, for `np.savez`."""
+        return {"contour": self.contour, "crease": self.crease, "part": self.part, "lines": self.lines,
+                "template": self.template}
+
+    @classmethod
+    def from_bits(cls, bits: np.ndarray, template: np.ndarray | None = None) -> "EdgeMaps":
+        contour = (bits & BIT_CONTOUR) > 0
+        crease = (bits & BIT_CREASE) > 0
+        part = (bits & BIT_PART) > 0
+        if template is None:
+            template = curtis_template(contour)
+        return cls(contour, crease, part, contour | crease | part, template)
+
+    def bits(self) -> np.ndarray:
+        return (self.contour * BIT_CONTOUR | self.crease * BIT_CREASE | self.part * BIT_PART).astype(np.uint8)
+
+
+def curtis_template(contour: np.ndarray, sigma_px: float | None = None) -> np.ndarray:
+    """Curtis's template image: the thresholded depth-discontinuity map, blurred (the ink needed
+    near each pixel).  The binary map is our scale-free `contour`; sigma defaults to H / 256.
+
+    References
+    ----------
+    C. Curtis, "Loose and sketchy animation", SIGGRAPH 1998 technical sketch.
+    """
+    import cv2
+
+    H = contour.shape[0]
+    s = float(sigma_px if sigma_px is not None else max(1.0, H / 256))
+    t = cv2.GaussianBlur(contour.astype(np.float32), (0, 0), s)
+    m = float(t.max())
+    return (t / m).astype(np.float32) if m > 0 else t
+
+
+def _view_dirs(camera, size) -> np.ndarray:
+    """Unit vectors from each pixel centre's surface point toward the eye (H, W, 3) float32."""
+    W, H = size
+    if camera.is_ortho:
+        v = np.zeros((H, W, 3), np.float32)
+        v[..., 2] = 1
+        return v
+    f = np.float32(camera.focal_px(H))
+    x = ((np.arange(W, dtype=np.float32) + np.float32(0.5)) - np.float32(W / 2)) / f
+    y = (np.float32(H / 2) - (np.arange(H, dtype=np.float32) + np.float32(0.5))) / f
+    v = np.empty((H, W, 3), np.float32)
+    v[..., 0] = -x[None, :]
+    v[..., 1] = -y[:, None]
+    v[..., 2] = 1
+    v /= np.sqrt((v * v).sum(-1, keepdims=True))
+    return v
+
+
+def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float = DEPTH_JUMP_PX,
+                 subpixel: bool = True) -> EdgeMaps:
+    """Contour, crease and part masks from a G-buffer (CPU reference, vectorised numpy).
+
+    Parameters
+    ----------
+    gb : GBuffer
+    crease_angle : float
+        Normal angle in degrees above which neighbours make a crease (default 40).
+    depth_jump_px : float
+        Second-difference threshold of the depth test, in pixel footprints (default 2).
+    subpixel : bool
+        Place smooth silhouettes on the pixel their crossing falls in (see module notes);
+        False marks the nearer pixel always.
+
+    Returns
+    -------
+    EdgeMaps
+
+    References
+    ----------
+    T. Saito and T. Takahashi, "Comprehensible rendering of 3-D shapes", SIGGRAPH 1990.
+    A. Gooch, "Interactive non-photorealistic technical illustration", MSc thesis, 1998, sec. 4.1.3.
+
+    Examples
+    --------
+    >>> em = detect_edges(render_gbuffer(scene, size=(256, 256)), crease_angle=40)   # doctest: +SKIP
+    >>> em.lines.dtype, em.lines.shape                                                 # doctest: +SKIP
+    (dtype('bool'), (256, 256))
+    """
+    if not 0 < crease_angle < 180:
+        from .errors import InputError
+
+        raise InputError(f"crease angle must be in (0, 180) degrees, got {crease_angle!r}")
+    W, H = gb.size
+    cam = gb.camera
+    fg = gb.id > 0
+    z = np.where(fg, gb.depth, np.float32(0)).astype(np.float32)
+    if cam.is_ortho:
+        w = z
+        thr_scale = np.float32(depth_jump_px * cam.ortho_height / H)
+    else:
+        with np.errstate(divide="ignore"):
+            w = np.where(fg, np.float32(1) / np.where(fg, z, np.float32(1)), np.float32(0)).astype(np.float32)
+        thr_scale = np.float32(depth_jump_px / cam.focal_px(H))
+    n = gb.normal.astype(np.float32)
+    g = np.maximum((n * _view_dirs(cam, (W, H))).sum(-1), np.float32(0)).astype(np.float32)
+    g2 = g * g
+    cos_c = np.float32(np.cos(np.radians(crease_angle)))
+    ids = gb.id
+    out = np.zeros((H, W), np.uint8)
+
+    P = 2  # padding: the stencil reaches two pixels along each axis
+
+    def pad(a, val):
+        return np.pad(a, [(P, P), (P, P)] + [(0, 0)] * (a.ndim - 2), constant_values=val)
+
+    fgp, wp, zp, g2p, idp, npd = pad(fg, False), pad(w, 0), pad(z, 0), pad(g2, 0), pad(ids, 0), pad(n, 0)
+
+    for axis in (1, 0):  # horizontal pairs (p, q) = ((r, c), (r, c+1)); vertical ((r, c), (r+1, c))
+        def sh(a, k):  # a shifted so that index [r, c] holds a at pixel p + k along the axis
+            if axis == 1:
+                return a[P:P + H, P + k:P + k + W - 1] if k >= 0 else a[P:P + H, P + k:P + k + W - 1]
+            return a[P + k:P + k + H - 1, P:P + W]
+
+        fm, f0, f1, f2 = sh(fgp, -1), sh(fgp, 0), sh(fgp, 1), sh(fgp, 2)
+        wm, w0, w1, w2 = sh(wp, -1), sh(wp, 0), sh(wp, 1), sh(wp, 2)
+        z0, z1 = sh(zp, 0), sh(zp, 1)
+        d = w1 - w0
+        eL = np.where(fm, np.abs(d - (w0 - wm)), np.abs(d))
+        eR = np.where(f2, np.abs(d - (w2 - w1)), np.abs(d))
+        both = f0 & f1
+        thr = thr_scale if cam.is_ortho else thr_scale * np.maximum(w0, w1)
+        jump = both & (np.minimum(eL, eR) > thr)
+        p_near = np.where(both, z0 <= z1, f0)  # which pixel of the pair is nearer (ties: p)
+        disc = jump | (f0 ^ f1)
+        if subpixel:
+            # g^2 at the near pixel and at its inner neighbour (away from the far pixel)
+            gn = np.where(p_near, sh(g2p, 0), sh(g2p, 1))
+            gi = np.where(p_near, sh(g2p, -1), sh(g2p, 2))
+            fi = np.where(p_near, fm, f2)
+            slope = gi - gn
+            # crossing t = gn / slope pixels beyond the near centre; in the far pixel when 0.5 < t <= 1.5
+            shift = disc & fi & (slope > 0) & (gn > np.float32(0.5) * slope) & (gn <= np.float32(1.5) * slope)
+        else:
+            shift = np.zeros_like(disc)
+        mark_p = disc & (p_near ^ shift)
+        mark_q = disc & ~(p_near ^ shift)
+        smooth = both & ~jump
+        n0, n1 = sh(npd, 0), sh(npd, 1)
+        crease = smooth & ((n0 * n1).sum(-1) < cos_c)
+        part = smooth & (sh(idp, 0) != sh(idp, 1))
+        for bit, m_p, m_q in ((BIT_CONTOUR, mark_p, mark_q), (BIT_CREASE, crease & p_near, crease & ~p_near),
+                              (BIT_PART, part & p_near, part & ~p_near)):
+            if axis == 1:
+                out[:, :-1] |= (m_p * bit).astype(np.uint8)
+                out[:, 1:] |= (m_q * bit).astype(np.uint8)
+            else:
+                out[:-1, :] |= (m_p * bit).astype(np.uint8)
+                out[1:, :] |= (m_q * bit).astype(np.uint8)
+    return EdgeMaps.from_bits(out)
+
+
+def edges_for_scene(scene, camera=None, size=(1024, 1024), crease_angle: float = 40.0, backend: str = "gpu",
+                    tol_px: float = 0.5, ctx=None, subpixel: bool = True) -> EdgeMaps:
+    """Edge masks of a scene: G-buffer, then the GPU pass (default) or the CPU reference.
+
+    Parameters
+    ----------
+    scene : Scene
+    camera : Camera, optional
+    size : (W, H)
+    crease_angle : float
+        Degrees (default 40).
+    backend : {'gpu', 'cpu'}
+    tol_px : float
+        Tessellation error bound in pixels.
+    ctx : moderngl.Context, optional
+        Created (EGL) and released here when not given.
+
+    Returns
+    -------
+    EdgeMaps
+    """
+    from .errors import InputError
+    from .gl import create_context
+    from .render import Renderer
+
+    if backend not in ("gpu", "cpu"):
+        raise InputError(f"edges backend must be 'gpu' or 'cpu', got {backend!r}")
+    if not 0 < crease_angle < 180:
+        raise InputError(f"crease angle must be in (0, 180) degrees, got {crease_angle!r}")
+    size = (int(size[0]), int(size[1]))
+    own = ctx is None
+    if own:
+        ctx = create_context()
+    try:
+        r = Renderer(ctx)
+        cam = r.prepare(scene, camera, size, tol_px)
+        r.draw_gbuffer(cam, size)
+        if backend == "cpu":
+            em = detect_edges(r.read_gbuffer(), crease_angle, subpixel=subpixel)
+        else:
+            r.draw_edges(crease_angle, subpixel=subpixel)
+            em = EdgeMaps.from_bits(r.read_edge_bits())
+        r.release()
+        return em
+    finally:
+        if own:
+            ctx.release()

@@ -1,0 +1,266 @@
+"""The G-buffer (Saito & Takahashi 1990): per-pixel view depth, normal, part, surface and
+surface parameters, drawn in one pass into multiple render targets.
+
+Depth precision: a 32-bit float depth buffer with reversed-Z (glClipControl ZERO_TO_ONE, depth
+1 at near, 0 at far, test GREATER) keeps a near-constant relative precision at every distance
+(Reed 2015; Lapidous & Jiao 1999), so surfaces 1e-4 apart at distance 1000 with near = 0.01 do
+not fight.  The depth written to the R32F target is the interpolated view depth -z, not read
+back from the hardware buffer.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from .camera import Camera
+from .errors import GLError
+from .gl import RawGL, load_program
+
+#: keys of the `gbuffer` command's npz (CONTRACT section 3)
+CONTRACT_KEYS = ("depth", "normal", "id", "surface", "uv")
+
+
+@dataclass
+class GBuffer:
+    """One view's G-buffer, arrays [row, col] with row 0 at the top (CONTRACT section 2).
+
+    depth: (H, W) float32 view depth -z at the pixel centre, +inf on background;
+    normal: (H, W, 3) float32 unit view-space normal turned toward the eye, 0 on background;
+    id: (H, W) uint32 part number (0 background); surface: (H, W) uint32 surface number;
+    uv: (H, W, 2) float32 surface parameters; camera: the camera (near/far fitted); size: (W, H).
+    """
+
+    depth: np.ndarray
+    normal: np.ndarray
+    id: np.ndarray
+    surface: np.ndarray
+    uv: np.ndarray
+    camera: Camera
+    size: tuple
+
+    @property
+    def foreground(self) -> np.ndarray:
+        return self.id > 0
+
+    def arrays(self) -> dict:
+        """The CONTRACT arrays, for `np.savez`: depth, normal, id, surface, uv."""
+        return {"depth": self.depth, "normal": self.normal, "id": self.id, "surface": self.surface, "uv": self.uv}
+
+
+def projection_matrix(camera: Camera, size) -> np.ndarray:
+    """Reversed-Z projection (4 x 4, float64) for clip depth in [0, 1]: 1 at near, 0 at far.
+
+    x and y follow CONTRACT section 2 (f_px = (H/2) / tan(fov_y/2); orthographic H / ortho_height).
+    """
+    W, H = size
+    n, f = float(camera.near), float(camera.far)
+    P = np.zeros((4, 4))
+    fx = 2.0 * camera.focal_px(H) / W
+    fy = 2.0 * camera.focal_px(H) / H
+    P[0, 0], P[1, 1] = fx, fy
+    if camera.is_ortho:
+        P[2, 2], P[2, 3], P[3, 3] = 1.0 / (f - n), f / (f - n), 1.0
+    else:
+        P[2, 2], P[2, 3], P[3, 2] = n / (f - n), f * n / (f - n), -1.0
+    return P
+
+
+class GBufferTargets:
+    """The render targets of one image size: R32F depth, RGBA32F normal, R32UI part and surface,
+    RG32F uv, and a 32-bit float depth attachment."""
+
+    def __init__(self, ctx, size, raw: RawGL):
+        self.size = tuple(int(x) for x in size)
+        self.depth = ctx.texture(self.size, 1, dtype="f4")
+        self.normal = ctx.texture(self.size, 4, dtype="f4")
+        self.part = ctx.texture(self.size, 1, dtype="u4")
+        self.surface = ctx.texture(self.size, 1, dtype="u4")
+        self.uv = ctx.texture(self.size, 2, dtype="f4")
+        for t in (self.depth, self.normal, self.part, self.surface, self.uv):
+            t.filter = (0x2600, 0x2600)  # GL_NEAREST: these are data, never interpolated
+        self.zbuffer = raw.depth32f_texture(ctx, self.size)
+        self.fbo = ctx.framebuffer(color_attachments=[self.depth, self.normal, self.part, self.surface, self.uv],
+                                   depth_attachment=self.zbuffer)
+
+    def release(self):
+        for o in (self.fbo, self.depth, self.normal, self.part, self.surface, self.uv, self.zbuffer):
+            o.release()
+
+
+class MeshBuffers:
+    """A mesh's vertex arrays on the GPU for one view (positions are view-relative)."""
+
+    def __init__(self, ctx, program, mesh, camera: Camera):
+        pv, nv = mesh.view_arrays(camera)
+        self.n_triangles = mesh.n_triangles
+        self.buffers = [ctx.buffer(np.ascontiguousarray(a).tobytes()) for a in (
+            pv, nv, mesh.uv.astype(np.float32), mesh.part.astype(np.uint32), mesh.surface.astype(np.uint32))]
+        self.ibo = ctx.buffer(np.ascontiguousarray(mesh.triangles, dtype=np.uint32).tobytes())
+        names = ["in_pos", "in_normal", "in_uv", "in_part", "in_surface"]
+        fmts = ["3f", "3f", "2f", "1u", "1u"]
+        content = [(b, f, n) for b, f, n in zip(self.buffers, fmts, names) if n in program]
+        self.vao = ctx.vertex_array(program, content, index_buffer=self.ibo, index_element_size=4)
+
+    def release(self):
+        self.vao.release()
+        self.ibo.release()
+        for b in self.buffers:
+            b.release()
+
+
+class GBufferPass:
+    """Draws a tessellated Mesh into the G-buffer targets in one draw call.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+        An OpenGL 4.3+ context (EGL offscreen or a window's).
+    """
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.raw = RawGL.load()
+        self.program = load_program(ctx, "gbuffer.vert", "gbuffer.frag")
+        self.targets: GBufferTargets | None = None
+        self._mesh_key = None
+        self._buffers: MeshBuffers | None = None
+        self.camera: Camera | None = None
+
+    def ensure_targets(self, size) -> GBufferTargets:
+        size = tuple(int(x) for x in size)
+        if self.targets is None or self.targets.size != size:
+            if self.targets is not None:
+                self.targets.release()
+            self.targets = GBufferTargets(self.ctx, size, self.raw)
+        return self.targets
+
+    def upload(self, mesh, camera: Camera) -> MeshBuffers:
+        """Vertex buffers of `mesh` for `camera` (re-used while both stay the same)."""
+        key = (id(mesh), camera)
+        if self._mesh_key != key:
+            if self._buffers is not None:
+                self._buffers.release()
+            self._buffers = MeshBuffers(self.ctx, self.program, mesh, camera)
+            self._mesh_key = key
+        return self._buffers
+
+    def draw(self, mesh, camera: Camera, size, framebuffer=None) -> None:
+        """Render `mesh` seen by `camera` (near/far set) into this pass's targets, or into the given
+        framebuffer (it must have the five colour attachments in this order and a depth buffer)."""
+        if camera.near is None or camera.far is None:
+            raise ValueError("GBufferPass.draw needs a camera with near/far (Camera.fitted)")
+        ctx = self.ctx
+        fbo = framebuffer if framebuffer is not None else self.ensure_targets(size).fbo
+        self.camera, self.size = camera, tuple(size)
+        fbo.use()
+        ctx.viewport = (0, 0, int(size[0]), int(size[1]))
+        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0)  # integer targets: 0 only; depth 0 = far (reversed-Z)
+        if mesh.n_triangles == 0:
+            return
+        bufs = self.upload(mesh, camera)
+        self.program["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
+        self.program["u_ortho"].value = bool(camera.is_ortho)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)  # data targets; surfaces are double-sided
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = ">"
+        self.raw.reversed_z(True)
+        try:
+            bufs.vao.render(4)  # GL_TRIANGLES
+        finally:
+            self.raw.reversed_z(False)
+            ctx.depth_func = "<"
+            ctx.disable(moderngl.DEPTH_TEST)
+
+    def read(self) -> GBuffer:
+        """Read the targets back as a GBuffer (row 0 at the top, background depth +inf)."""
+        t = self.targets
+        if t is None or self.camera is None:
+            raise ValueError("GBufferPass.read before draw")
+        W, H = t.size
+
+        def rd(tex, comps, dt):
+            a = np.frombuffer(tex.read(), dtype=dt).reshape(H, W, comps)
+            return np.ascontiguousarray(a[::-1])
+
+        part = rd(t.part, 1, np.uint32)[..., 0]
+        fg = part > 0
+        depth = rd(t.depth, 1, np.float32)[..., 0].copy()
+        depth[~fg] = np.inf
+        normal = rd(t.normal, 4, np.float32)[..., :3].copy()
+        normal[~fg] = 0.0
+        uv = rd(t.uv, 2, np.float32).copy()
+        uv[~fg] = 0.0
+        surface = rd(t.surface, 1, np.uint32)[..., 0].copy()
+        surface[~fg] = 0
+        return GBuffer(depth=depth, normal=normal, id=part, surface=surface, uv=uv, camera=self.camera, size=(W, H))
+
+
+def render_gbuffer(scene, camera: Camera | None = None, size=(1024, 1024), tol_px: float = 0.5, ctx=None,
+                   mesh=None) -> GBuffer:
+    """Render a scene's G-buffer offscreen.
+
+    Parameters
+    ----------
+    scene : Scene
+    camera : Camera, optional
+        Defaults to the scene's camera or its three-quarter view; near/far fitted when absent.
+    size : (W, H)
+    tol_px : float
+        Tessellation error bound in pixels.
+    ctx : moderngl.Context, optional
+        Created (EGL) and released here when not given.
+    mesh : Mesh, optional
+        A tessellation to reuse (else `tessellate(scene, camera, size, tol_px)`).
+
+    Returns
+    -------
+    GBuffer
+
+    References
+    ----------
+    T. Saito and T. Takahashi, "Comprehensible rendering of 3-D shapes", SIGGRAPH 1990.
+
+    Examples
+    --------
+    >>> gb = render_gbuffer(load_scene("sphere.json"), size=(256, 256))   # doctest: +SKIP
+    >>> gb.depth.shape, gb.id.max()                                         # doctest: +SKIP
+    ((256, 256), 1)
+    """
+    from .gl import create_context
+    from .tessellate import tessellate
+
+    size = (int(size[0]), int(size[1]))
+    cam = scene.resolved_camera(size, camera)
+    if mesh is None:
+        mesh = tessellate(scene, cam, size, tol_px=tol_px)
+    own = ctx is None
+    if own:
+        ctx = create_context()
+    try:
+        gp = GBufferPass(ctx)
+        gp.draw(mesh, cam, size)
+        gb = gp.read()
+        gp.release()
+        return gb
+    except GLError:
+        raise
+    finally:
+        if own:
+            ctx.release()
+
+
+def _release(obj):
+    if obj is not None:
+        obj.release()
+
+
+def _gbufferpass_release(self):
+    _release(self._buffers)
+    _release(self.targets)
+    self.program.release()
+    self._buffers = self.targets = None
+
+
+GBufferPass.release = _gbufferpass_release

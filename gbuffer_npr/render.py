@@ -1,0 +1,318 @@
+"""The renderer: tessellation -> G-buffer -> GPU edges -> GPU composite, into an offscreen image
+or any moderngl framebuffer (the preview window's screen).  It composes the passes and owns
+their GPU resources; the passes do not know where the frame goes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import moderngl
+import numpy as np
+
+from .camera import Camera
+from .edges import DEPTH_JUMP_PX
+from .gbuffer import GBufferPass
+from .gl import load_program
+from .scene import Light, Scene, Style
+from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
+
+
+@dataclass
+class _MeshEntry:
+    mesh: object
+    camera: Camera
+    size: tuple
+    axes: dict
+    zrange: tuple
+
+
+def line_widths(style: Style, height: int) -> tuple[np.ndarray, np.ndarray]:
+    """Full widths in pixels of (contour, crease, part) lines and their white flags.
+
+    Martin 1989 conventions (Gooch 1998 fig. 3.6): 'one' a single weight; 'two' heavy contour and
+    part lines, creases `thin_ratio` of that; 'depth' heavy in front tapering to `thin_ratio`
+    (the taper is applied per pixel).  Widths are `line_width` times the image height.
+    """
+    heavy = style.line_width * height
+    thin = heavy * style.thin_ratio if style.line_weights == "two" else heavy
+    w = np.array([heavy, thin, heavy], np.float32)
+    kinds = ("contour", "crease", "part")
+    w *= np.array([k in style.lines for k in kinds], np.float32)
+    white = np.array([0.0, 1.0 if style.white_interior else 0.0, 0.0], np.float32)
+    return w, white
+
+
+class Renderer:
+    """Draws scenes with one GL context: G-buffer, edges and composite passes.
+
+    Parameters
+    ----------
+    ctx : moderngl.Context
+
+    Examples
+    --------
+    >>> r = Renderer(create_context())                     # doctest: +SKIP
+    >>> img = r.render(scene, size=(512, 512))              # doctest: +SKIP
+    """
+
+    def __init__(self, ctx):
+        self.ctx = ctx
+        self.gpass = GBufferPass(ctx)
+        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag")
+        self._comp_progs: dict = {}
+        self._quads: dict = {}
+        self._mesh_cache: dict = {}
+        self._edges_fbo = None
+        self._edges_tex = None
+        self._out_fbo = None
+        self._out_tex = None
+        self._tables = None
+        self.scene: Scene | None = None
+        self.entry: _MeshEntry | None = None
+        self.camera: Camera | None = None
+        self.size = None
+
+    # ------------------------------------------------------------------ tessellation
+    def mesh_for(self, scene: Scene, camera: Camera, size, tol_px: float = 0.5, reuse: bool = False) -> _MeshEntry:
+        """The tessellation of `scene` for this view, cached per scene and tolerance.
+
+        With `reuse=True` a cached mesh of the same scene and tolerance is kept whatever the
+        camera (a window re-tessellates only when asked); otherwise a new camera or size
+        re-tessellates (the tolerance is in pixels of this view).
+        """
+        from .tessellate import tessellate
+
+        key = (id(scene), float(tol_px))
+        e = self._mesh_cache.get(key)
+        if e is not None and (reuse or (e.camera == camera and e.size == tuple(size))):
+            return e
+        mesh = tessellate(scene, camera, size, tol_px=tol_px)
+        e = _MeshEntry(mesh, camera, tuple(size), metal_axes(mesh), (0.0, 1.0))
+        self._mesh_cache = {key: e}  # one scene at a time: drop older meshes
+        return e
+
+    def prepare(self, scene: Scene, camera: Camera | None, size, tol_px: float = 0.5, reuse: bool = False) -> Camera:
+        """Resolve the camera (near/far fitted) and make the mesh current; returns the camera."""
+        size = (int(size[0]), int(size[1]))
+        cam = scene.resolved_camera(size, camera)
+        self.entry = self.mesh_for(scene, cam, size, tol_px, reuse)
+        self.scene, self.camera, self.size = scene, cam, size
+        return cam
+
+    # ------------------------------------------------------------------ passes
+    def draw_gbuffer(self, camera: Camera | None = None, size=None) -> None:
+        cam = camera or self.camera
+        size = tuple(size or self.size)
+        self.camera, self.size = cam, size
+        self.gpass.draw(self.entry.mesh, cam, size)
+
+    def read_gbuffer(self):
+        return self.gpass.read()
+
+    def _bind_gbuffer(self, prog) -> None:
+        t = self.gpass.targets
+        units = {"u_depth": t.depth, "u_normal": t.normal, "u_part": t.part, "u_surface": t.surface, "u_uv": t.uv}
+        for i, (name, tex) in enumerate(units.items()):
+            if name in prog:
+                tex.use(i)
+                prog[name].value = i
+        W, H = self.size
+        cam = self.camera
+        for name, val in (("u_size", (W, H)), ("u_ortho", bool(cam.is_ortho)), ("u_focal", float(cam.focal_px(H)))):
+            if name in prog:
+                prog[name].value = val
+
+    def _quad(self, prog):
+        vao = self._quads.get(id(prog))
+        if vao is None:
+            vao = self._quads[id(prog)] = self.ctx.vertex_array(prog, [])
+        return vao
+
+    def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = True,
+                   depth_jump_px: float = DEPTH_JUMP_PX) -> None:
+        """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part)."""
+        ctx = self.ctx
+        if self._edges_tex is None or self._edges_tex.size != self.size:
+            for o in (self._edges_fbo, self._edges_tex):
+                if o is not None:
+                    o.release()
+            self._edges_tex = ctx.texture(self.size, 1, dtype="u1")
+            self._edges_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._edges_fbo = ctx.framebuffer(color_attachments=[self._edges_tex])
+        prog = self.edge_prog
+        self._bind_gbuffer(prog)
+        W, H = self.size
+        cam = self.camera
+        prog["u_thr"].value = float(np.float32(depth_jump_px * cam.ortho_height / H) if cam.is_ortho
+                                    else np.float32(depth_jump_px / cam.focal_px(H)))
+        prog["u_cos_crease"].value = float(np.float32(np.cos(np.radians(crease_angle))))
+        prog["u_subpixel"].value = bool(subpixel)
+        self._edges_fbo.use()
+        ctx.viewport = (0, 0, W, H)
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+
+    def read_edge_bits(self) -> np.ndarray:
+        W, H = self.size
+        a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
+        return np.ascontiguousarray(a[::-1])
+
+    def _composite_program(self, radius: int):
+        prog = self._comp_progs.get(radius)
+        if prog is None:
+            prog = self._comp_progs[radius] = load_program(self.ctx, "fullscreen.vert", "composite.frag",
+                                                           {"LINE_RADIUS": radius})
+        return prog
+
+    def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
+        """Per-part materials and per-surface metal data as 1-row float textures."""
+        ctx = self.ctx
+        e = self.entry
+        mats = np.zeros((len(scene.parts) + 1, 4), np.float32)
+        for i, p in enumerate(scene.parts):
+            mats[i + 1, :3] = p.material.color
+            mats[i + 1, 3] = 1.0 if p.material.type == "metal" else 0.0
+        n_surf = len(scene.surfaces)
+        info = np.zeros((n_surf + 1, 4), np.float32)
+        info[:, 2] = 1.0
+        if mats[:, 3].any():
+            white = metal_white_bands(e.mesh, e.axes, self.camera, light_view)
+            for s, (a, lo, hi) in e.axes.items():
+                info[s] = (a, lo, hi, white[s] if s < len(white) else 0)
+        if self._tables is not None:
+            for t in self._tables:
+                t.release()
+        tm = ctx.texture((mats.shape[0], 1), 4, mats.tobytes(), dtype="f4")
+        ts = ctx.texture((info.shape[0], 1), 4, info.tobytes(), dtype="f4")
+        for t in (tm, ts):
+            t.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        self._tables = (tm, ts)
+
+    def draw_composite(self, style: Style | None = None, light: Light | None = None, background=None,
+                       framebuffer=None) -> None:
+        """Shade and draw lines into `framebuffer` (default: this renderer's RGBA8 target)."""
+        ctx = self.ctx
+        scene = self.scene
+        style = style or scene.style
+        light = light or scene.light
+        bg = scene.background if background is None else background
+        W, H = self.size
+        widths, white = line_widths(style, H)
+        radius = max(1, int(math.ceil(0.5 * float(widths.max()) + 0.5)))
+        prog = self._composite_program(radius)
+        self._bind_gbuffer(prog)
+        lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
+        lv = lv / np.linalg.norm(lv)
+        self._upload_tables(scene, style, lv)
+        self._edges_tex.use(5)
+        prog["u_edges"].value = 5
+        self._tables[0].use(6)
+        prog["u_materials"].value = 6
+        self._tables[1].use(7)
+        prog["u_surfinfo"].value = 7
+        vals = {
+            "u_light": tuple(lv), "u_mode": SHADING_MODES[style.shading],
+            "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
+            "u_highlights": bool(style.highlights), "u_shininess": float(style.shininess),
+            "u_background": tuple(float(x) for x in bg), "u_kind_width": tuple(widths.tolist()),
+            "u_kind_white": tuple(white.tolist()), "u_depth_weight": style.line_weights == "depth",
+            "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(),
+        }
+        for k, v in vals.items():
+            if k in prog:
+                prog[k].value = v
+        if "u_bands" in prog:
+            prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
+        if framebuffer is None:
+            if self._out_tex is None or self._out_tex.size != self.size:
+                for o in (self._out_fbo, self._out_tex):
+                    if o is not None:
+                        o.release()
+                self._out_tex = ctx.texture(self.size, 4, dtype="f1")
+                self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex])
+            framebuffer = self._out_fbo
+        framebuffer.use()
+        ctx.viewport = (0, 0, W, H)
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+
+    def _zrange(self) -> tuple:
+        """View depth range of the mesh (for the depth line weight), float64 then to float."""
+        mesh = self.entry.mesh
+        if mesh.n_triangles == 0:
+            return (0.0, 1.0)
+        z = -self.camera.to_view(mesh.positions)[:, 2]
+        z = z[z > 0]
+        return (float(z.min()), float(z.max())) if len(z) else (0.0, 1.0)
+
+    def read_image(self) -> np.ndarray:
+        """The composite as (H, W, 3) uint8, row 0 at the top."""
+        W, H = self.size
+        a = np.frombuffer(self._out_fbo.read(components=3, alignment=1), dtype=np.uint8).reshape(H, W, 3)
+        return np.ascontiguousarray(a[::-1])
+
+    # ------------------------------------------------------------------ whole frames
+    def draw_frame(self, scene: Scene, camera: Camera | None = None, size=(1024, 1024), framebuffer=None,
+                   style: Style | None = None, tol_px: float = 0.5, reuse_mesh: bool = False) -> Camera:
+        """G-buffer, edges and composite of one frame into `framebuffer` (None: offscreen target).
+        Returns the camera used (near/far fitted)."""
+        style = style or scene.style
+        cam = self.prepare(scene, camera, size, tol_px, reuse=reuse_mesh)
+        self.draw_gbuffer()
+        self.draw_edges(style.crease_angle_deg)
+        self.draw_composite(style, framebuffer=framebuffer)
+        return cam
+
+    def render(self, scene: Scene, camera: Camera | None = None, size=(1024, 1024), style: Style | None = None,
+               tol_px: float = 0.5) -> np.ndarray:
+        """One frame offscreen, returned as (H, W, 3) uint8 with row 0 at the top."""
+        self.draw_frame(scene, camera, size, None, style, tol_px)
+        return self.read_image()
+
+    def release(self) -> None:
+        for o in (self._edges_fbo, self._edges_tex, self._out_fbo, self._out_tex, *(self._tables or ()),
+                  *self._quads.values(), *self._comp_progs.values(), self.edge_prog):
+            if o is not None:
+                o.release()
+        self.gpass.release()
+        self._mesh_cache.clear()
+
+
+def render_image(scene: Scene, camera: Camera | None = None, size=(1024, 1024), tol_px: float = 0.5, ctx=None,
+                 style: Style | None = None) -> np.ndarray:
+    """Render a technical illustration offscreen.
+
+    Parameters
+    ----------
+    scene : Scene
+        Its light, background and (unless `style` is given) style are used.
+    camera : Camera, optional
+    size : (W, H)
+    tol_px : float
+        Tessellation error bound in pixels.
+    ctx : moderngl.Context, optional
+        Created (EGL) and released here when not given.
+    style : Style, optional
+
+    Returns
+    -------
+    ndarray (H, W, 3) uint8, row 0 at the top.
+
+    References
+    ----------
+    A. Gooch, "Interactive non-photorealistic technical illustration", MSc thesis, Utah, 1998.
+    """
+    from .gl import create_context
+
+    own = ctx is None
+    if own:
+        ctx = create_context()
+    try:
+        r = Renderer(ctx)
+        img = r.render(scene, camera, size, style, tol_px)
+        r.release()
+        return img
+    finally:
+        if own:
+            ctx.release()

@@ -1,0 +1,100 @@
+#version 430
+// Composite: tone shading (Gooch / two-light / Phong / diffuse / metal) with white highlights,
+// then anti-aliased lines from the edge masks, widths relative to the image height.
+#include "gbuffer_fetch.glsl"
+#include "tone.glsl"
+
+#ifndef LINE_RADIUS
+#define LINE_RADIUS 2
+#endif
+
+uniform usampler2D u_edges;     // R8UI bits: 1 contour, 2 crease, 4 part
+uniform sampler2D u_uv;         // RG32F
+uniform usampler2D u_surface;   // R32UI
+uniform sampler2D u_materials;  // (n_parts + 1) x 1 RGBA32F: k_d, a = 1 for metal
+uniform sampler2D u_surfinfo;   // (n_surf + 1) x 1 RGBA32F: metal axis, lo, hi, white band
+
+uniform vec3 u_light;           // unit, toward the light, view space
+uniform int u_mode;             // 0 gooch, 1 two-light, 2 phong, 3 diffuse, 4 none
+uniform vec4 u_gooch;           // b, y, alpha, beta
+uniform bool u_highlights;
+uniform float u_shininess;
+uniform float u_bands[20];
+uniform vec3 u_background;
+uniform vec3 u_kind_width;      // full width in px of contour, crease, part lines (0: not drawn)
+uniform vec3 u_kind_white;      // 1 where that kind is drawn white
+uniform bool u_depth_weight;    // width tapers with depth from 1 to u_thin at u_zrange
+uniform float u_thin;
+uniform vec2 u_zrange;
+
+out vec4 o_color;
+
+vec3 shade(ivec2 p, uint part) {
+    vec3 n = normal_at(p);
+    vec3 v = view_dir(p);
+    vec4 mat = texelFetch(u_materials, ivec2(int(part), 0), 0);
+    vec3 kd = mat.rgb;
+    float nl = dot(n, u_light);
+    vec3 c;
+    bool spec = u_highlights;
+    if (u_mode == 4) return kd;
+    if (mat.a > 0.5) {          // metal: stripes along the parametric axis of greater curvature
+        uint s = texelFetch(u_surface, p, 0).r;
+        vec4 info = texelFetch(u_surfinfo, ivec2(int(s), 0), 0);
+        vec2 uv = texelFetch(u_uv, p, 0).rg;
+        float t = (info.x < 0.5 ? uv.x : uv.y);
+        t = (info.z > info.y) ? (t - info.y) / (info.z - info.y) : 0.5;
+        float x = clamp(t * 20.0 - 0.5, 0.0, 19.0);
+        int i0 = int(floor(x));
+        int i1 = min(i0 + 1, 19);
+        int w = int(info.w + 0.5);
+        float b0 = (i0 == w) ? 1.0 : u_bands[i0];
+        float b1 = (i1 == w) ? 1.0 : u_bands[i1];
+        c = vec3(mix(b0, b1, x - float(i0)));
+        spec = false;
+    } else if (u_mode == 0) {
+        c = gooch_tone(nl, kd, u_gooch);
+    } else if (u_mode == 1) {
+        c = two_light_tone(nl, kd, u_gooch);
+        spec = false;   // ch. 5.2: Phong highlight off in the two-light approximation
+    } else if (u_mode == 2) {
+        c = diffuse_tone(nl, kd);
+        spec = true;
+    } else {
+        c = diffuse_tone(nl, kd);
+        spec = false;
+    }
+    if (spec) c = mix(c, vec3(1.0), phong_specular(n, u_light, v, u_shininess));
+    return clamp(c, 0.0, 1.0);
+}
+
+void main() {
+    ivec2 p = ivec2(gl_FragCoord.xy);
+    uint part = texelFetch(u_part, p, 0).r;
+    vec3 c = part == 0u ? u_background : shade(p, part);
+    // lines: coverage of a disc of the line's width around every marked pixel centre
+    float black = 0.0, white = 0.0;
+    for (int dy = -LINE_RADIUS; dy <= LINE_RADIUS; ++dy) {
+        for (int dx = -LINE_RADIUS; dx <= LINE_RADIUS; ++dx) {
+            ivec2 q = p + ivec2(dx, dy);
+            if (!inside(q)) continue;
+            uint bits = texelFetch(u_edges, q, 0).r;
+            if (bits == 0u) continue;
+            float dist = length(vec2(dx, dy));
+            float scale = 1.0;
+            if (u_depth_weight) {
+                float z = texelFetch(u_part, q, 0).r == 0u ? u_zrange.y : depth_at(q);
+                float t = clamp((z - u_zrange.x) / max(u_zrange.y - u_zrange.x, 1e-30), 0.0, 1.0);
+                scale = mix(1.0, u_thin, t);
+            }
+            for (int k = 0; k < 3; ++k) {
+                if ((bits & (1u << uint(k))) == 0u || u_kind_width[k] <= 0.0) continue;
+                float cov = clamp(0.5 * u_kind_width[k] * scale + 0.5 - dist, 0.0, 1.0);
+                if (u_kind_white[k] > 0.5) white = max(white, cov); else black = max(black, cov);
+            }
+        }
+    }
+    c = mix(c, vec3(1.0), white);
+    c = mix(c, vec3(0.0), black);
+    o_color = vec4(c, 1.0);
+}

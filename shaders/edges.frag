@@ -1,0 +1,63 @@
+#version 430
+// Edge masks from G-buffer discontinuities (Saito & Takahashi 1990); the same float32
+// expressions as gbuffer_npr/edges.py (read its module notes for the method).
+// Output bits: 1 contour, 2 crease, 4 part.
+#include "gbuffer_fetch.glsl"
+
+uniform float u_thr;        // depth_jump_px / f_px (perspective) or depth_jump_px * ortho_height / H
+uniform float u_cos_crease;
+uniform bool u_subpixel;
+
+layout(location = 0) out uint o_bits;
+
+struct Px { bool fg; float w; float z; float g2; };
+
+Px load(ivec2 p) {
+    Px r;
+    uint id = part_at(p);
+    r.fg = id != 0u;
+    r.z = r.fg ? depth_at(p) : 0.0;
+    r.w = r.fg ? (u_ortho ? r.z : 1.0 / r.z) : 0.0;
+    float g = r.fg ? max(dot(normal_at(p), view_dir(p)), 0.0) : 0.0;
+    r.g2 = g * g;
+    return r;
+}
+
+// bits for pixel p (want_p) or q of the pair (p, q = p + dir); m = p - dir, q2 = q + dir
+uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
+    Px m = load(pp - dir), p = load(pp), q = load(pp + dir), q2 = load(pp + 2 * dir);
+    float d = q.w - p.w;
+    float eL = m.fg ? abs(d - (p.w - m.w)) : abs(d);
+    float eR = q2.fg ? abs(d - (q2.w - q.w)) : abs(d);
+    bool both = p.fg && q.fg;
+    float thr = u_ortho ? u_thr : u_thr * max(p.w, q.w);
+    bool jump = both && (min(eL, eR) > thr);
+    bool p_near = both ? (p.z <= q.z) : p.fg;
+    bool disc = jump || (p.fg != q.fg);
+    bool shift = false;
+    if (u_subpixel && disc) {
+        float gn = p_near ? p.g2 : q.g2;
+        float gi = p_near ? m.g2 : q2.g2;
+        bool fi = p_near ? m.fg : q2.fg;
+        float slope = gi - gn;
+        shift = fi && (slope > 0.0) && (gn > 0.5 * slope) && (gn <= 1.5 * slope);
+    }
+    bool mine_near = want_p == p_near;    // this pixel is the nearer one of the pair
+    uint bits = 0u;
+    if (disc && (mine_near != shift)) bits |= 1u;
+    if (both && !jump && mine_near) {
+        ivec2 a = pp, b = pp + dir;
+        if (dot(normal_at(a), normal_at(b)) < u_cos_crease) bits |= 2u;
+        if (part_at(a) != part_at(b)) bits |= 4u;
+    }
+    return bits;
+}
+
+void main() {
+    ivec2 x = ivec2(gl_FragCoord.xy);
+    // CPU pairs: horizontal (c, c+1); vertical (row r, row r+1) top-down = GL (y, y-1)
+    const ivec2 H = ivec2(1, 0), V = ivec2(0, -1);
+    uint bits = pair_bits(x, H, true) | pair_bits(x - H, H, false)
+              | pair_bits(x, V, true) | pair_bits(x - V, V, false);
+    o_bits = bits;
+}
