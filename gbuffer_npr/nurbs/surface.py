@@ -291,35 +291,87 @@ class NurbsSurface:
         S = self._rational(self._homog_scattered(uf, vf, 1), 1)
         return _last(self._unit_normals(uf, vf, S[1, 0], S[0, 1])).reshape(*shape, 3)
 
+    BLOCK = 8192  # grid points per block: temporaries stay in cache
+
     def points_normals_grid(self, us, vs, Bu=None, Bv=None) -> tuple[np.ndarray, np.ndarray]:
         """Points and unit normals on the grid us x vs, each (len(us), len(vs), 3).
 
-        Bu, Bv: optional precomputed `basis_matrix(knots, degree, n, params, 1)` arrays."""
+        Bu, Bv: optional precomputed `basis_matrix(knots, degree, n, params, 1)` arrays.
+        Works in blocks of rows so temporaries stay in cache; degenerate points are mended
+        exactly as by `normals`.
+        """
         us = np.asarray(us, dtype=np.float64).ravel()
         vs = np.asarray(vs, dtype=np.float64).ravel()
-        A = self._homog_grid(us, vs, 1, Bu, Bv)
-        nu_, nv_ = len(us), len(vs)
-        # w S_u = A_u - w_u S and w S_v = A_v - w_v S: same directions as S_u, S_v (w > 0), fewer divisions
-        inv = 1.0 / A[0, 0][3]
-        S = A[0, 0][:3] * inv
-        a = A[1, 0][:3] - A[1, 0][3] * S
-        b = A[0, 1][:3] - A[0, 1][3] * S
-        Lu, Lv, du, dv = self._grid_boundary_info(us, vs)
-        n = self._unit_normals(None, None, a.reshape(3, -1), b.reshape(3, -1),
-                               info=(Lu, Lv, du, dv, us, vs))
-        return _last(S), _last(n.reshape(3, nu_, nv_))
-
-    def _grid_boundary_info(self, us, vs):
-        """Span widths and inward boundary directions on the grid axes, broadcast to (Nu*Nv,)."""
         nu, nv = self.shape
+        if Bu is None:
+            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, 1)
+        if Bv is None:
+            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, 1)
+        Nu, Nv = len(us), len(vs)
+        P_out = np.empty((Nu, Nv, 3))
+        N_out = np.empty((Nu, Nv, 3))
         su = find_span(self.knots_u, self.degree_u, nu, us)
         sv = find_span(self.knots_v, self.degree_v, nv, vs)
         Lu = self.knots_u[su + 1] - self.knots_u[su]
         Lv = self.knots_v[sv + 1] - self.knots_v[sv]
         (u0, u1), (v0, v1) = self.domain
-        du = np.where(us <= u0 + 1e-12 * (u1 - u0), 1.0, np.where(us >= u1 - 1e-12 * (u1 - u0), -1.0, 0.0))
-        dv = np.where(vs <= v0 + 1e-12 * (v1 - v0), 1.0, np.where(vs >= v1 - 1e-12 * (v1 - v0), -1.0, 0.0))
-        return Lu, Lv, du, dv
+        deg = self._degenerate_boundaries()
+        P2 = self.Pw.reshape(nu, nv * 4)
+        BvT0, BvT1 = np.ascontiguousarray(Bv[0].T), np.ascontiguousarray(Bv[1].T)
+        LvLv = Lv * Lv
+        rows = max(1, self.BLOCK // max(Nv, 1))
+        fixes = []
+        for i0 in range(0, Nu, rows):  # blocks of rows, not points
+            i1 = min(Nu, i0 + rows)
+            nb = i1 - i0
+            T0 = (Bu[0, i0:i1] @ P2).reshape(nb, nv, 4).transpose(2, 0, 1).reshape(4 * nb, nv)
+            T1 = (Bu[1, i0:i1] @ P2).reshape(nb, nv, 4).transpose(2, 0, 1).reshape(4 * nb, nv)
+            A = (T0 @ BvT0).reshape(4, nb, Nv)
+            Au = (T1 @ BvT0).reshape(4, nb, Nv)
+            Av = (T0 @ BvT1).reshape(4, nb, Nv)
+            S = A[:3] * (1.0 / A[3])
+            # w S_u = A_u - w_u S, w S_v = A_v - w_v S: the directions of S_u, S_v (w > 0)
+            a = Au[:3] - Au[3] * S
+            b = Av[:3] - Av[3] * S
+            n = _cross(a, b)
+            nn2 = np.einsum("ijk,ijk->jk", n, n)
+            # scale-free singularity test (as in _unit_normals), in squares
+            s2 = np.einsum("ijk,ijk->jk", a, a) * (Lu[i0:i1, None] ** 2) + np.einsum("ijk,ijk->jk", b, b) * LvLv
+            suspect = nn2 * ((Lu[i0:i1, None] ** 2) * LvLv) <= 1e-16 * s2 * s2
+            du = np.zeros(nb)
+            dv = np.zeros(Nv)
+            ub = us[i0:i1]
+            du[(ub <= u0 + 1e-12 * (u1 - u0)) & deg[0]] = 1.0
+            du[(ub >= u1 - 1e-12 * (u1 - u0)) & deg[1]] = -1.0
+            dv[(vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]] = 1.0
+            dv[(vs >= v1 - 1e-12 * (v1 - v0)) & deg[3]] = -1.0
+            boundary = (du[:, None] != 0) | (dv[None, :] != 0)
+            fix = suspect | boundary
+            if np.any(fix):  # mended after the loop, in one vectorised call
+                fixes.append(i0 * Nv + np.nonzero(fix.ravel())[0])
+            bad = ~(nn2 > 0) | ~np.isfinite(nn2)
+            nn2[bad] = 1.0
+            inv = 1.0 / np.sqrt(nn2)
+            for c in range(3):
+                P_out[i0:i1, :, c] = S[c]
+                N_out[i0:i1, :, c] = n[c] * inv
+        Nf = N_out.reshape(-1, 3).T  # component-first view
+        if fixes:
+            idx = np.concatenate(fixes)
+            r, c = idx // Nv, idx % Nv
+            du = np.where((us[r] <= u0 + 1e-12 * (u1 - u0)) & deg[0], 1.0,
+                          np.where((us[r] >= u1 - 1e-12 * (u1 - u0)) & deg[1], -1.0, 0.0))
+            dv = np.where((vs[c] <= v0 + 1e-12 * (v1 - v0)) & deg[2], 1.0,
+                          np.where((vs[c] >= v1 - 1e-12 * (v1 - v0)) & deg[3], -1.0, 0.0))
+            nl = self._limit_normals(us[r], vs[c], du, dv, None, (du != 0) | (dv != 0), Lu[r], Lv[c])
+            m = _norm(nl)
+            bad = ~(m > 0) | ~np.isfinite(m)
+            nl[:, bad] = np.array([[0.0], [0.0], [1.0]])  # a surface collapsed to a point: any unit vector
+            m[bad] = 1.0
+            Nf[:, idx] = nl / m
+        if any(self._near_collapsed):  # keeps unit length
+            self._mend_near_collapsed(np.repeat(us, Nv), np.tile(vs, Nu), Nf, np.repeat(Lu, Nv), np.tile(Lv, Nu))
+        return P_out, N_out
 
     def _span_widths(self, u, v):
         nu, nv = self.shape
@@ -364,7 +416,7 @@ class NurbsSurface:
             n[:, idx] = self._limit_normals(u[idx], v[idx], du[idx], dv[idx], n[:, idx], on_boundary[idx],
                                             Lu[idx], Lv[idx])
             nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
-        if any(deg):
+        if any(self._near_collapsed):
             self._mend_near_collapsed(u, v, n, Lu, Lv)
             nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
         bad = ~(nn2 > 0) | ~np.isfinite(nn2)
@@ -387,7 +439,8 @@ class NurbsSurface:
         exact normal at ZONE of the span.  Exactly collapsed rows (true poles) have n0_b ~ 0: untouched.
         """
         (u0, u1), (v0, v1) = self.domain
-        deg = self._degenerate_boundaries()
+        self._degenerate_boundaries()
+        deg = self._near_collapsed
         for k, (flag, t, t_end, L, is_u) in enumerate(((deg[0], u, u0, Lu, True), (deg[1], u, u1, Lu, True),
                                                        (deg[2], v, v0, Lv, False), (deg[3], v, v1, Lv, False))):
             if not flag:
@@ -426,10 +479,13 @@ class NurbsSurface:
             P = self.control_points
             size = float(np.linalg.norm(np.ptp(P.reshape(-1, 3), axis=0))) or 1.0
 
-            def short(row):
-                return float(np.linalg.norm(np.diff(row, axis=0), axis=-1).sum()) < 0.05 * size
-            cached = (short(P[0]), short(P[-1]), short(P[:, 0]), short(P[:, -1]))
+            def length(row):
+                return float(np.linalg.norm(np.diff(row, axis=0), axis=-1).sum())
+            rows = (P[0], P[-1], P[:, 0], P[:, -1])
+            cached = tuple(length(r) < 0.05 * size for r in rows)
             self._deg_cache = cached
+            # nearly but not exactly collapsed rows carry an artefact that _mend_near_collapsed removes
+            self._near_collapsed = tuple(1e-12 * size < length(r) < 0.05 * size for r in rows)
         return cached
 
     def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv):
@@ -447,6 +503,8 @@ class NurbsSurface:
         du = np.where(interior, np.where(u < cu, 1.0, -1.0), du) * Lu
         dv = np.where(interior, np.where(v < cv, 1.0, -1.0), dv) * Lv
         S = self._rational(self._homog_scattered(u, v, 2), 2)
+        if n0 is None:
+            n0 = _cross(S[1, 0], S[0, 1])
         a1 = du * S[2, 0] + dv * S[1, 1]
         b1 = du * S[1, 1] + dv * S[0, 2]
         t1 = _cross(S[1, 0], b1) + _cross(a1, S[0, 1])
