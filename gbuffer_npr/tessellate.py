@@ -314,6 +314,18 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
         if counts[i] is None:
             continue
         us, vs = params[i]
+        if getattr(s, "trim_loops", None):  # trimmed: triangulate the trimmed domain on this grid (trim.py)
+            from .trim import clamp_uv, tessellate_trimmed
+            uv_t, tri_t = tessellate_trimmed(s, us, vs)
+            uv_t = clamp_uv(s, uv_t)
+            pos.append(s.evaluate(uv_t[:, 0], uv_t[:, 1]))
+            nrm.append(s.normals(uv_t[:, 0], uv_t[:, 1]))
+            uvs.append(uv_t)
+            parts.append(np.full(len(uv_t), part_of[i], np.uint32))
+            surf.append(np.full(len(uv_t), i + 1, np.uint32))
+            tris.append(tri_t + offset)
+            offset += len(uv_t)
+            continue
         P, N = s.points_normals_grid(us, vs, *bases[i])
         nu_, nv_ = len(us), len(vs)
         U, V = np.meshgrid(us, vs, indexing="ij")

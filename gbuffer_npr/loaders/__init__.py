@@ -10,6 +10,9 @@ from .json_scene import load_json, parse_scene
 
 #: extension -> loader; other issues (IGES, STEP) register theirs here
 LOADERS = {".json": load_json, ".bpt": load_bpt}
+from .iges import load_iges  # noqa: E402
+from .step_occ import load_step  # noqa: E402
+LOADERS.update({".igs": load_iges, ".iges": load_iges, ".step": load_step, ".stp": load_step})
 
 
 def load_scene(path) -> Scene:

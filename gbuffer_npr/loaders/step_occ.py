@@ -1,0 +1,352 @@
+"""STEP (and IGES, as a second reader) through OpenCascade's Python bindings (the `cad` extra).
+
+``pip install "gbuffer-npr[cad]"`` installs `cadquery-ocp-novtk` (OCP, Apache-2.0 bindings to
+OpenCascade, LGPL-2.1 with exception).  Every face of the B-rep is converted to its B-spline
+form (BRepBuilderAPI_NurbsConvert, then GeomConvert for safety); its parameter-space trimming
+loops are the pcurves of its wires (BRep_Tool.CurveOnSurface, edges in wire order with their
+orientation), sampled adaptively (GCPnts_QuasiUniformDeflection) to uv polylines.  A face
+whose orientation is REVERSED gets its u and v swapped, so that S_u x S_v is the face's outward
+normal as in the file.  Coordinates are in millimetres (OpenCascade's default unit).
+
+Without the extra, `load_step` raises InputError with the install line.
+"""
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+
+from ..errors import InputError
+from ..nurbs import NurbsSurface
+from ..scene import Material, Part, Scene
+from .iges import TRIM_TOL, close, orient
+
+INSTALL = 'pip install "gbuffer-npr[cad]"   (or: pip install cadquery-ocp-novtk)'
+
+
+class OccWarning(UserWarning):
+    """A face OpenCascade could not convert (named in the message)."""
+
+
+def have_occ() -> bool:
+    """Whether OpenCascade's bindings (OCP) can be imported."""
+    try:
+        import OCP.STEPControl  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def _need_occ(path: str):
+    if not have_occ():
+        raise InputError(f"{path}: reading STEP needs OpenCascade, the optional 'cad' extra: {INSTALL}")
+
+
+def read_shape(path: str):
+    """The OpenCascade TopoDS_Shape of a STEP or IGES file (InputError when it cannot be read)."""
+    _need_occ(path)
+    import os
+
+    from OCP.IFSelect import IFSelect_RetDone
+    from OCP.IGESControl import IGESControl_Reader
+    from OCP.STEPControl import STEPControl_Reader
+
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    ext = os.path.splitext(path)[1].lower()
+    _quiet()
+    reader = IGESControl_Reader() if ext in (".igs", ".iges") else STEPControl_Reader()
+    status = reader.ReadFile(path)
+    if status != IFSelect_RetDone:
+        raise InputError(f"{path}: OpenCascade could not read the file ({_status_name(status)}): "
+                         f"{_first_fail_message(reader) or 'syntax error or truncated file'}")
+    n = reader.TransferRoots()
+    shape = reader.OneShape()
+    if n == 0 or shape is None or shape.IsNull():
+        raise InputError(f"{path}: OpenCascade found no shape to transfer (no faces, or broken references): "
+                         f"{_first_fail_message(reader) or 'empty model'}")
+    return shape
+
+
+def _quiet():
+    """OpenCascade's default messenger prints progress on stdout: keep only failures."""
+    from OCP.Message import Message, Message_Gravity
+
+    printers = Message.DefaultMessenger_s().Printers()
+    for k in range(1, printers.Size() + 1):
+        printers.Value(k).SetTraceLevel(Message_Gravity.Message_Fail)
+
+
+def _status_name(status) -> str:
+    return str(status).split(".")[-1]
+
+
+def _first_fail_message(reader) -> str:
+    """The first check message of the model (names the entity and the problem), if any."""
+    try:
+        model = reader.WS().Model()
+        checks = model.GlobalCheck()
+        if checks.HasFailed() or checks.HasWarnings():
+            msgs = []
+            for i in range(1, checks.NbFails() + 1):
+                msgs.append(checks.CFail(i).ToCString())
+            for i in range(1, min(checks.NbWarnings(), 3) + 1):
+                msgs.append(checks.CWarning(i).ToCString())
+            return "; ".join(msgs[:3])
+    except Exception:  # noqa: BLE001 - diagnostics only
+        return ""
+    return ""
+
+
+def faces(shape):
+    """The faces of a shape, in exploration order."""
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    out = []
+    ex = TopExp_Explorer(shape, TopAbs_FACE)
+    while ex.More():
+        out.append(TopoDS.Face(ex.Current()))
+        ex.Next()
+    return out
+
+
+def _bspline(face):
+    from OCP.BRep import BRep_Tool
+    from OCP.GeomConvert import GeomConvert
+
+    surf = BRep_Tool.Surface_s(face)
+    bs = GeomConvert.SurfaceToBSplineSurface_s(surf)
+    return bs
+
+
+def bspline_arrays(bs):
+    """(degree_u, degree_v, knots_u, knots_v, poles (nu, nv, 3), weights (nu, nv)) of a
+    Geom_BSplineSurface, made non-periodic (a periodic B-spline is the same surface with its
+    knots unwrapped)."""
+    if bs.IsUPeriodic():
+        bs = bs.Copy()
+        bs = _as_bs(bs)
+        bs.SetUNotPeriodic()
+    if bs.IsVPeriodic():
+        bs = _as_bs(bs.Copy())
+        bs.SetVNotPeriodic()
+    nu, nv = bs.NbUPoles(), bs.NbVPoles()
+    P = np.empty((nu, nv, 3))
+    W = np.ones((nu, nv))
+    rational = bs.IsURational() or bs.IsVRational()
+    for i in range(nu):  # OCP exposes poles one at a time; this is the loader boundary
+        for j in range(nv):
+            p = bs.Pole(i + 1, j + 1)
+            P[i, j] = (p.X(), p.Y(), p.Z())
+            if rational:
+                W[i, j] = bs.Weight(i + 1, j + 1)
+    ku = np.array([bs.UKnot(k) for k in range(1, bs.NbUKnots() + 1) for _ in range(bs.UMultiplicity(k))])
+    kv = np.array([bs.VKnot(k) for k in range(1, bs.NbVKnots() + 1) for _ in range(bs.VMultiplicity(k))])
+    return bs.UDegree(), bs.VDegree(), ku, kv, P, W
+
+
+def _as_bs(geom):
+    from OCP.Geom import Geom_BSplineSurface
+
+    return geom if isinstance(geom, Geom_BSplineSurface) else Geom_BSplineSurface.DownCast(geom)
+
+
+def _pcurve_points(edge, face, tol):
+    """uv points along an edge's pcurve on the face, in the edge's direction within the wire."""
+    from OCP.BRep import BRep_Tool
+    from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
+    from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from OCP.TopAbs import TopAbs_REVERSED
+
+    c2d = BRep_Tool.CurveOnSurface_s(edge, face, 0.0, 0.0)
+    if c2d is None:
+        return None
+    t0, t1 = BRep_Tool.Range_s(edge, face)
+    if not t1 > t0:
+        return None
+    ad = Geom2dAdaptor_Curve(c2d, t0, t1)
+    sampler = GCPnts_QuasiUniformDeflection(ad, tol, t0, t1)
+    if sampler.IsDone() and sampler.NbPoints() >= 2:
+        ts = [sampler.Parameter(k) for k in range(1, sampler.NbPoints() + 1)]
+    else:
+        ts = list(np.linspace(t0, t1, 65))
+    pts = []
+    for t in ts:
+        p = c2d.Value(t)
+        pts.append((p.X(), p.Y()))
+    pts = np.array(pts)
+    if edge.Orientation() == TopAbs_REVERSED:
+        pts = pts[::-1]
+    return pts
+
+
+def _wire_loop(wire, face, tol):
+    from OCP.BRepTools import BRepTools_WireExplorer
+
+    ex = BRepTools_WireExplorer(wire, face)
+    chunks = []
+    while ex.More():
+        pts = _pcurve_points(ex.Current(), face, tol)
+        if pts is not None and len(pts):
+            if chunks and np.allclose(chunks[-1][-1], pts[0], atol=tol):
+                pts = pts[1:]
+            chunks.append(pts)
+        ex.Next()
+    if not chunks:
+        return None
+    return close(np.concatenate(chunks))
+
+
+def face_loops(face, domain):
+    """Closed uv polylines of the face's wires: outer first (counter-clockwise), holes clockwise."""
+    from OCP.BRepTools import BRepTools
+    from OCP.TopAbs import TopAbs_WIRE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+
+    (u0, u1), (v0, v1) = domain
+    tol = TRIM_TOL * math.hypot(u1 - u0, v1 - v0) * 0.25
+    outer = BRepTools.OuterWire_s(face)
+    loops = []
+    ex = TopExp_Explorer(face, TopAbs_WIRE)
+    while ex.More():
+        w = TopoDS.Wire(ex.Current())
+        lp = _wire_loop(w, face, tol)
+        if lp is not None and len(lp) >= 4:
+            if w.IsSame(outer):
+                loops.insert(0, lp)
+            else:
+                loops.append(lp)
+        ex.Next()
+    if not loops:
+        return None
+    return [orient(lp, ccw=(k == 0)) for k, lp in enumerate(loops)]
+
+
+def shape_to_scene(shape, path: str, convert: bool = True) -> Scene:
+    """Every face as a trimmed NurbsSurface in one part.
+
+    Parameters
+    ----------
+    shape : TopoDS_Shape
+    path : str
+        For messages and `Scene.source`.
+    convert : bool
+        Run BRepBuilderAPI_NurbsConvert over the whole shape first (pcurves follow).
+    """
+    from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
+    from OCP.TopAbs import TopAbs_REVERSED
+
+    if convert:
+        conv = BRepBuilderAPI_NurbsConvert(shape, True)
+        shape = conv.Shape()
+    surfaces = []
+    bad = []
+    for k, face in enumerate(faces(shape)):
+        where = f"{path}, face {k + 1}"
+        try:
+            p, q, ku, kv, P, W = bspline_arrays(_bspline(face))
+            s = NurbsSurface(p, q, ku, kv, P, W, where=where)
+            res = face_loops(face, s.domain)
+        except InputError as e:
+            bad.append(str(e))
+            continue
+        except Exception as e:  # noqa: BLE001 - OCC raises its own Standard_Failure types
+            bad.append(f"{where}: {type(e).__name__} {e}")
+            continue
+        loops = _into_domain(res, s) if res else None
+        if face.Orientation() == TopAbs_REVERSED:  # swap u and v: S_u x S_v becomes the face normal
+            s = NurbsSurface(q, p, kv, ku, P.transpose(1, 0, 2), W.T, where=where)
+            if loops:
+                loops = [orient(lp[:, ::-1].copy(), ccw=(i == 0)) for i, lp in enumerate(loops)]
+        s.trim_loops = loops
+        surfaces.append(s)
+    if bad:
+        warnings.warn(f"{path}: {len(bad)} faces not converted: " + " | ".join(bad[:5]), OccWarning, stacklevel=2)
+    if not surfaces:
+        raise InputError(f"{path}: no faces could be converted to B-spline surfaces")
+    scene = Scene(parts=[Part(name="part 1", surfaces=surfaces, material=Material())], source=path)
+    scene.units = "mm"
+    return scene
+
+
+def _into_domain(loops, s):
+    """Shift loops of a periodic surface by whole periods so they fall in the knot domain."""
+    (u0, u1), (v0, v1) = s.domain
+    out = []
+    for lp in loops:
+        c = lp.mean(0)
+        du = u1 - u0
+        dv = v1 - v0
+        su = -math.floor((c[0] - u0) / du) * du if not (u0 - 1e-9 * du <= c[0] <= u1 + 1e-9 * du) else 0.0
+        sv = -math.floor((c[1] - v0) / dv) * dv if not (v0 - 1e-9 * dv <= c[1] <= v1 + 1e-9 * dv) else 0.0
+        out.append(lp + np.array([su, sv]))
+    return out
+
+
+def load_step(path: str) -> Scene:
+    """Load a STEP (.step/.stp) or IGES file through OpenCascade (the `cad` extra).
+
+    Parameters
+    ----------
+    path : str
+
+    Returns
+    -------
+    Scene
+        One part; every face a NurbsSurface with `trim_loops` from its pcurves, in millimetres.
+
+    Raises
+    ------
+    InputError
+        Without the extra (naming the pip install line), or when OpenCascade cannot read the file.
+    """
+    shape = read_shape(path)
+    return shape_to_scene(shape, path)
+
+
+def trimmed_area(shape) -> float:
+    """Area of the trimmed faces (BRepGProp.SurfaceProperties), in the shape's units squared."""
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    props = GProp_GProps()
+    BRepGProp.SurfaceProperties_s(shape, props)
+    return float(props.Mass())
+
+
+def occ_triangulation(shape, linear_deflection: float, angular_deflection: float = 0.2):
+    """OpenCascade's own mesh (BRepMesh_IncrementalMesh) of every face: (points (N, 3), triangles (M, 3),
+    face index (N,)), world coordinates, the locations applied."""
+    from OCP.BRep import BRep_Tool
+    from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.TopLoc import TopLoc_Location
+
+    BRepMesh_IncrementalMesh(shape, linear_deflection, False, angular_deflection, True)
+    pts, tris, fid = [], [], []
+    off = 0
+    for k, face in enumerate(faces(shape)):
+        loc = TopLoc_Location()
+        tri = BRep_Tool.Triangulation_s(face, loc)
+        if tri is None:
+            continue
+        trsf = loc.Transformation()
+        n = tri.NbNodes()
+        P = np.empty((n, 3))
+        for i in range(n):  # OCP gives nodes one at a time (oracle code, not a hot path)
+            p = tri.Node(i + 1).Transformed(trsf)
+            P[i] = (p.X(), p.Y(), p.Z())
+        T = np.empty((tri.NbTriangles(), 3), np.int64)
+        for i in range(tri.NbTriangles()):
+            T[i] = tri.Triangle(i + 1).Get()
+        pts.append(P)
+        tris.append(T - 1 + off)
+        fid.append(np.full(n, k, np.int64))
+        off += n
+    return np.concatenate(pts), np.concatenate(tris), np.concatenate(fid)
+
+
+__all__ = ["load_step", "read_shape", "shape_to_scene", "have_occ", "trimmed_area", "occ_triangulation", "INSTALL"]

@@ -1,0 +1,328 @@
+"""Trimmed NURBS surfaces through the pipeline: point-in-domain, trimmed tessellation, boundaries.
+
+Trim model: a NurbsSurface may carry `trim_loops`, a list of closed float64 (n, 2) polylines in
+its (u, v) parameters (outer loop(s) counter-clockwise, holes clockwise; None = untrimmed).
+The trimmed domain is the even-odd interior of all loops.
+
+Tessellation (`tessellate_trimmed`) is a conforming Delaunay triangulation in the grid's index
+space, where every cell of the view-dependent tensor grid (us, vs) is a unit square: the loops
+are resampled so no segment is longer than 1/4 cell, grid vertices closer than 1/2 cell to a
+loop are dropped, and the Delaunay triangulation (Qhull via scipy) of the rest then contains
+every loop segment (its diametral circle, radius <= 1/8 cell, is empty: Shewchuk's conforming
+criterion), so triangles never cross a loop and the centroid test keeps exactly the trimmed
+domain.  Edges follow the loop polyline, whose uv error is below 1e-4 of the domain.
+Shewchuk's `triangle` is not used: its licence forbids commercial use.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import Delaunay, cKDTree
+
+LOOP_STEP = 0.25  # max loop segment in grid cells
+CLEARANCE = 0.5  # grid vertices nearer than this (cells) to a loop are dropped
+
+
+def loops_of(surface) -> list | None:
+    """The surface's trim loops, or None when it is untrimmed."""
+    loops = getattr(surface, "trim_loops", None)
+    return loops if loops else None
+
+
+def inside_trim(surface, u, v) -> np.ndarray:
+    """Whether parameters (u, v) lie in the surface's trimmed domain (even-odd over all loops).
+
+    Parameters
+    ----------
+    surface : NurbsSurface
+        With `trim_loops` (None: everything inside).
+    u, v : array_like
+        Parameters, one shape.
+
+    Returns
+    -------
+    ndarray of bool, the shape of u.
+
+    Examples
+    --------
+    >>> s.trim_loops = [np.array([[0, 0], [1, 0], [1, 1], [0, 0]], float)]  # doctest: +SKIP
+    >>> inside_trim(s, [0.7, 0.2], [0.2, 0.7])  # doctest: +SKIP
+    array([ True, False])
+    """
+    u = np.asarray(u, dtype=np.float64)
+    v = np.asarray(v, dtype=np.float64)
+    u, v = np.broadcast_arrays(u, v)
+    loops = loops_of(surface)
+    if loops is None:
+        return np.ones(u.shape, bool)
+    return _even_odd(np.stack([u.ravel(), v.ravel()], -1), loops).reshape(u.shape)
+
+
+def _even_odd(pts: np.ndarray, loops) -> np.ndarray:
+    """Even-odd crossing count of points (N, 2) against closed polylines (vectorised over points)."""
+    from skimage.measure import points_in_poly
+
+    inside = np.zeros(len(pts), bool)
+    for lp in loops:
+        lo, hi = lp.min(0), lp.max(0)
+        box = np.all((pts >= lo) & (pts <= hi), axis=1)
+        if box.any():
+            hit = np.zeros(len(pts), bool)
+            hit[box] = points_in_poly(pts[box], lp)
+            inside ^= hit
+    return inside
+
+
+def _to_index(x, grid):
+    """Parameter -> continuous grid index (piecewise linear; every cell becomes length 1)."""
+    return np.interp(x, grid, np.arange(len(grid), dtype=np.float64))
+
+
+def _densify(lp_uv: np.ndarray, us, vs, step=LOOP_STEP):
+    """Resample a closed uv polyline (linearly) so no segment exceeds `step` grid cells."""
+    ix = np.stack([_to_index(lp_uv[:, 0], us), _to_index(lp_uv[:, 1], vs)], -1)
+    seg = np.linalg.norm(np.diff(ix, axis=0), axis=1)
+    k = np.maximum(1, np.ceil(seg / step).astype(np.int64))
+    # fractions 0..(k-1)/k for every segment, vectorised
+    rep = np.repeat(np.arange(len(seg)), k)
+    start = np.repeat(np.cumsum(k) - k, k)
+    f = (np.arange(k.sum()) - start) / np.repeat(k, k)
+    a, b = lp_uv[:-1][rep], lp_uv[1:][rep]
+    return a + (b - a) * f[:, None]  # open (the closing point dropped)
+
+
+def tessellate_trimmed(surface, us, vs) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate the trimmed domain of a surface on the tensor grid (us, vs).
+
+    Parameters
+    ----------
+    surface : NurbsSurface
+        With `trim_loops`.
+    us, vs : ndarray
+        Increasing grid parameters (from the view-dependent density code).
+
+    Returns
+    -------
+    uv : ndarray (N, 2) float64
+        Vertices: grid vertices inside the domain and the (resampled) loop points.
+    triangles : ndarray (M, 3) int64
+        Counter-clockwise in (u, v), covering the trimmed domain.
+
+    Notes
+    -----
+    Conforming Delaunay triangulation (Shewchuk 1997, "Delaunay refinement mesh generation",
+    the diametral-circle criterion) in grid-index space; see the module docstring.
+    """
+    us = np.asarray(us, dtype=np.float64)
+    vs = np.asarray(vs, dtype=np.float64)
+    loops = loops_of(surface)
+    U, V = np.meshgrid(us, vs, indexing="ij")
+    grid_uv = np.stack([U.ravel(), V.ravel()], -1)
+    if loops is None:
+        loops = []
+    bnd = [_densify(lp, us, vs) for lp in loops]
+    bnd_uv = np.concatenate(bnd) if bnd else np.zeros((0, 2))
+    # loops along the domain edge carry rounding noise (1e-15): snap them onto it, so collinear
+    # points stay collinear and no zero-area sliver (which would bulge in 3D) survives
+    for k, g in ((0, us), (1, vs)):
+        eps = 1e-9 * (g[-1] - g[0])
+        x = bnd_uv[:, k]
+        x[np.abs(x - g[0]) < eps] = g[0]
+        x[np.abs(x - g[-1]) < eps] = g[-1]
+    gi = np.stack([_to_index(grid_uv[:, 0], us), _to_index(grid_uv[:, 1], vs)], -1)
+    bi = np.stack([_to_index(bnd_uv[:, 0], us), _to_index(bnd_uv[:, 1], vs)], -1)
+    keep = _even_odd(grid_uv, loops) if loops else np.ones(len(grid_uv), bool)
+    if len(bi):
+        d, _ = cKDTree(bi).query(gi[keep], distance_upper_bound=CLEARANCE)
+        idx = np.nonzero(keep)[0]
+        keep[idx[d < CLEARANCE]] = False
+    uv = np.concatenate([grid_uv[keep], bnd_uv])
+    xi = np.concatenate([gi[keep], bi])
+    # loops can touch the domain boundary; identical index points would break Qhull
+    xi_r = np.round(xi, 12)
+    _, first = np.unique(xi_r, axis=0, return_index=True)
+    first = np.sort(first)
+    uv, xi = uv[first], xi[first]
+    if len(xi) < 3:
+        return uv, np.zeros((0, 3), np.int64)
+    try:
+        tri = Delaunay(xi).simplices
+    except Exception:  # noqa: BLE001 - collinear/degenerate input: nothing to draw
+        return uv, np.zeros((0, 3), np.int64)
+    cen = xi[tri].mean(axis=1)
+    cen_uv = np.stack([np.interp(cen[:, 0], np.arange(len(us)), us), np.interp(cen[:, 1], np.arange(len(vs)), vs)], -1)
+    a, b, c = xi[tri[:, 0]], xi[tri[:, 1]], xi[tri[:, 2]]
+    cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    # inside by the centroid; drop slivers of (numerically) collinear loop points, whose
+    # centroid test means nothing and whose 3D image spans the chord of a curved edge
+    ok = np.abs(cross) > 1e-9
+    ok[ok] = _even_odd(cen_uv[ok], loops) if loops else True
+    tri, cross = tri[ok], cross[ok]
+    tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]  # counter-clockwise in (u, v)
+    used = np.zeros(len(uv), bool)
+    used[tri.ravel()] = True
+    remap = np.cumsum(used) - 1
+    return uv[used], remap[tri].astype(np.int64)
+
+
+def clamp_uv(surface, uv: np.ndarray) -> np.ndarray:
+    """uv clipped into the surface's knot domain (trim curves may stray by a tolerance)."""
+    (u0, u1), (v0, v1) = surface.domain
+    return np.stack([np.clip(uv[:, 0], u0, u1), np.clip(uv[:, 1], v0, v1)], -1)
+
+
+def trimmed_area(surface, n: int = 64) -> float:
+    """Area of the trimmed surface by Gauss-Legendre quadrature over the grid, masked by the trim
+    (an independent check of the tessellation; accurate to the masking of boundary cells)."""
+    (u0, u1), (v0, v1) = surface.domain
+    x, w = np.polynomial.legendre.leggauss(n)
+    us = u0 + (x + 1) / 2 * (u1 - u0)
+    vs = v0 + (x + 1) / 2 * (v1 - v0)
+    D = surface.derivatives_grid(us, vs, 1)
+    J = np.linalg.norm(np.cross(D[1, 0], D[0, 1]), axis=-1)
+    U, V = np.meshgrid(us, vs, indexing="ij")
+    m = inside_trim(surface, U, V)
+    return float(np.sum(J * m * np.outer(w, w)) * (u1 - u0) * (v1 - v0) / 4)
+
+
+def mesh_area(points: np.ndarray, triangles: np.ndarray) -> float:
+    """Sum of triangle areas."""
+    a, b, c = points[triangles[:, 0]], points[triangles[:, 1]], points[triangles[:, 2]]
+    return float(0.5 * np.linalg.norm(np.cross(b - a, c - a), axis=1).sum())
+
+
+# ---------------------------------------------------------------------------- boundaries
+def _surface_loops(s):
+    loops = loops_of(s)
+    if loops is not None:
+        return loops
+    (u0, u1), (v0, v1) = s.domain
+    f = np.linspace(0, 1, 33)[:-1]
+    return [np.concatenate([np.stack([u0 + (u1 - u0) * f, np.full_like(f, v0)], -1),
+                            np.stack([np.full_like(f, u1), v0 + (v1 - v0) * f], -1),
+                            np.stack([u1 - (u1 - u0) * f, np.full_like(f, v1)], -1),
+                            np.stack([np.full_like(f, u0), v1 - (v1 - v0) * f], -1), [[u0, v0]]])]
+
+
+def classify_boundaries(scene, rel_tol: float = 1e-4):
+    """Sample every trim loop and classify each point: shared with another surface or not, and the
+    angle between the two surfaces' normals there.
+
+    Returns
+    -------
+    list of (surface_index0, loop uv (n, 2) closed, shared (n,) bool, angle_deg (n,), other (n,) int)
+        `other` is the index of the neighbouring surface (-1 where unshared).  The angle is
+        arccos |n_a . n_b| (face orientation in files is not reliable), so 0 at a tangent join.
+    """
+    surfaces = scene.surfaces
+    recs = []
+    for i, s in enumerate(surfaces):
+        for lp in _surface_loops(s):
+            uv = clamp_uv(s, lp)
+            recs.append((i, lp, s.evaluate(uv[:, 0], uv[:, 1]), s.normals(uv[:, 0], uv[:, 1])))
+    if not recs:
+        return []
+    P = np.concatenate([r[2] for r in recs])
+    N = np.concatenate([r[3] for r in recs])
+    sid = np.concatenate([np.full(len(r[1]), r[0]) for r in recs])
+    # polyline neighbours (for point-to-segment distances)
+    lens = np.array([len(r[1]) for r in recs])
+    starts = np.cumsum(lens) - lens
+    local = np.arange(len(P)) - np.repeat(starts, lens)
+    nxt = np.where(local + 1 < np.repeat(lens, lens), np.arange(len(P)) + 1, np.arange(len(P)))
+    prv = np.where(local > 0, np.arange(len(P)) - 1, np.arange(len(P)))
+    lo, hi = P.min(0), P.max(0)
+    tol = rel_tol * float(np.linalg.norm(hi - lo))
+    tree = cKDTree(P)
+    k = min(16, len(P))
+    d, j = tree.query(P, k=k)
+    j = np.atleast_2d(j)
+    other = sid[np.minimum(j, len(P) - 1)] != sid[:, None]
+    first = np.argmax(other, axis=1)
+    has = other[np.arange(len(P)), first]
+    jj = j[np.arange(len(P)), first]
+    # distance to the two segments around the nearest foreign point
+    best = np.full(len(P), np.inf)
+    for nb in (nxt, prv):
+        a, b = P[jj], P[nb[jj]]
+        ab = b - a
+        t = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+        best = np.minimum(best, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
+    shared = has & (best <= tol)
+    cosang = np.abs(np.einsum("ij,ij->i", N, N[jj]))
+    angle = np.degrees(np.arccos(np.clip(cosang, 0, 1)))
+    angle[~shared] = 180.0
+    out, o = [], 0
+    for (i, lp, _, _) in recs:
+        n = len(lp)
+        out.append((i, lp, shared[o:o + n], angle[o:o + n], np.where(shared[o:o + n], sid[jj[o:o + n]], -1)))
+        o += n
+    return out
+
+
+def trim_boundary_curves(scene, crease_angle_deg: float | None = None, tangent: bool = False, kinds: bool = False,
+                         rel_tol: float = 1e-4):
+    """Boundary lines from the trim loops of a scene with trimmed surfaces.
+
+    A loop point is drawn where it is unshared, or shared with a surface meeting it at an angle
+    above the crease angle (default: the scene style's).  Tangent joins (shared, angle below it)
+    are returned too when `tangent` is True (to be drawn thin).  A shared line is returned once,
+    on the lower-numbered surface.
+
+    Parameters
+    ----------
+    scene : Scene
+    crease_angle_deg : float, optional
+    tangent : bool
+        Also return tangent joins.
+    kinds : bool
+        Return 4-tuples with the kind 'boundary' or 'tangent'.
+    rel_tol : float
+        Sharing tolerance relative to the scene's diagonal.
+
+    Returns
+    -------
+    list of (surface_index0, uv polyline (n, 2), closed) — or with a fourth element, the kind.
+        Empty when no surface of the scene is trimmed.
+    """
+    surfaces = scene.surfaces
+    if not any(loops_of(s) is not None for s in surfaces):
+        return []
+    crease = scene.style.crease_angle_deg if crease_angle_deg is None else float(crease_angle_deg)
+    out = []
+    for i, lp, shared, angle, other in classify_boundaries(scene, rel_tol):
+        boundary = ~shared | ((angle > crease) & (other > i))
+        tan = shared & (angle <= crease) & (other > i)
+        for mask, kind in ((boundary, "boundary"), (tan, "tangent")):
+            if kind == "tangent" and not tangent:
+                continue
+            for run, closed in _runs(lp, mask):
+                out.append((i, run, closed, kind) if kinds else (i, run, closed))
+    return out
+
+
+def _runs(lp: np.ndarray, mask: np.ndarray):
+    """Maximal runs of a closed polyline (last point == first) where mask holds; a run covering
+    the whole loop is returned closed."""
+    m = mask[:-1] if len(mask) == len(lp) else mask
+    n = len(m)
+    if n == 0 or not m.any():
+        return []
+    if m.all():
+        return [(lp, True)]
+    # rotate so the loop starts at an undrawn point: runs then never wrap
+    s = int(np.argmin(m))
+    order = (np.arange(n + 1) + s) % n
+    mm = m[order[:-1]]
+    pts = lp[:-1][order]
+    edges = np.diff(np.r_[0, mm.astype(np.int8), 0])
+    begin, end = np.nonzero(edges == 1)[0], np.nonzero(edges == -1)[0]
+    runs = []
+    for b, e in zip(begin, end):
+        seg = pts[max(b - 1, 0): min(e + 1, n + 1)]  # extend to the neighbouring points: no gaps at joints
+        if len(seg) >= 2:
+            runs.append((seg, False))
+    return runs
+
+
+__all__ = ["inside_trim", "tessellate_trimmed", "trim_boundary_curves", "classify_boundaries", "trimmed_area",
+           "mesh_area", "clamp_uv"]
