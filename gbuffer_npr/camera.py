@@ -149,17 +149,36 @@ class Camera:
 
     @staticmethod
     def three_quarter(lo, hi, up=(0.0, 0.0, 1.0), fov_y_deg: float = 30.0, aspect: float = 1.0,
-                      direction=(1.0, -1.25, 0.75)) -> "Camera":
-        """A three-quarter view that frames the box [lo, hi] (the default camera)."""
+                      direction=(1.0, -1.25, 0.75), points=None) -> "Camera":
+        """A three-quarter view that frames the box [lo, hi] (the default camera); with `points`
+        (e.g. the control points, whose hull holds the surfaces) it frames those more tightly."""
         lo, hi = np.asarray(lo, float), np.asarray(hi, float)
         c = 0.5 * (lo + hi)
         r = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
         d = np.asarray(direction, float)
         d /= np.linalg.norm(d)
-        half = np.radians(fov_y_deg) / 2
-        half = min(half, np.arctan(np.tan(half) * aspect))
-        dist = r / np.sin(half) * 1.02
-        return Camera(eye=tuple(c + dist * d), target=tuple(c), up=tuple(up), fov_y_deg=fov_y_deg)
+        ty = np.tan(np.radians(fov_y_deg) / 2)
+        tx = ty * aspect
+        corners = np.array([[x, y, z] for x in (lo[0], hi[0]) for y in (lo[1], hi[1]) for z in (lo[2], hi[2])])
+        if points is not None and len(points):
+            corners = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+
+        def fits(dist, margin=0.85):
+            cam = Camera(eye=tuple(c + dist * d), target=tuple(c), up=tuple(up), fov_y_deg=fov_y_deg)
+            pv = cam.to_view(corners)
+            z = -pv[:, 2]
+            return bool(np.all(z > 0) and np.all(np.abs(pv[:, 0]) <= margin * tx * z)
+                        and np.all(np.abs(pv[:, 1]) <= margin * ty * z))
+
+        # the closest distance (bisection) at which the box's corners fill 85% of the frame
+        hi_d = r / np.sin(min(np.arctan(ty), np.arctan(tx))) * 1.02
+        lo_d = r * 1.001
+        if fits(lo_d):
+            hi_d = lo_d
+        for _ in range(40):
+            mid = 0.5 * (lo_d + hi_d)
+            lo_d, hi_d = (lo_d, mid) if fits(mid) else (mid, hi_d)
+        return Camera(eye=tuple(c + hi_d * d), target=tuple(c), up=tuple(up), fov_y_deg=fov_y_deg)
 
     def with_overrides(self, eye=None, target=None, up=None, fov=None, ortho=None) -> "Camera":
         kw = {}

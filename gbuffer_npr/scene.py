@@ -131,7 +131,16 @@ class Scene:
         lo, hi = self.bounds()
         cam = camera or self.camera
         if cam is None:
-            cam = Camera.three_quarter(lo, hi, up=self.up, aspect=size[0] / size[1])
+            aspect = size[0] / size[1]
+            cached = getattr(self, "_default_camera", None)
+            if cached is not None and cached[0] == (aspect, len(self.surfaces)):
+                cam = cached[1]
+            else:
+                pts = np.concatenate([s.control_points.reshape(-1, 3) for s in self.surfaces])
+                if len(pts) > 20000:
+                    pts = pts[np.linspace(0, len(pts) - 1, 20000).astype(int)]
+                cam = Camera.three_quarter(lo, hi, up=self.up, aspect=aspect, points=pts)
+                self._default_camera = ((aspect, len(self.surfaces)), cam)
         return cam.fitted(lo, hi)
 
     def with_camera(self, camera: Camera) -> "Scene":
