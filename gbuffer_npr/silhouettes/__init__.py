@@ -1,0 +1,173 @@
+"""Geometric lines on the NURBS themselves: Srf-Node silhouettes, boundaries and creases,
+their visibility against a G-buffer, and JSON / SVG output (CONTRACT section 4).
+
+    curves = geometric_lines(scene, camera, size)         # list of Curve
+    lines_to_json(curves, size)                            # CONTRACT section 4
+    lines_to_svg(curves, size, scene.style, hidden=True)   # vector drawing
+
+Modules: `srfnode` (Gooch 1998 Srf-Node silhouettes), `boundaries` (unshared boundaries, creases),
+`visibility` (G-buffer depth test safe at silhouettes), `mesh` (Markosian et al. 1997 mesh
+silhouettes, a baseline), `svg`.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .boundaries import BoundaryModel, build_boundaries, sample_lines
+from .srfnode import SrfNode
+from .svg import lines_to_svg
+from .visibility import visible_points
+
+KINDS = ("silhouette", "boundary", "crease")
+
+
+@dataclass(frozen=True, eq=False)
+class Curve:
+    """One geometric line: points in order along it.
+
+    kind: 'silhouette' | 'boundary' | 'crease'; part, surface: 1-based numbers (of the first
+    point: a silhouette chained across surfaces keeps every point's surface in `surfaces`);
+    uv (n, 2) surface parameters; xyz (n, 3) world; px (n, 2) pixel coordinates (CONTRACT 2);
+    visible (n,) bool; closed: the last point joins the first; depth (n,) view depth -z.
+    """
+
+    kind: str
+    part: int
+    surface: int
+    uv: np.ndarray
+    xyz: np.ndarray
+    px: np.ndarray
+    visible: np.ndarray
+    closed: bool = False
+    surfaces: np.ndarray | None = None
+    depth: np.ndarray | None = None
+
+
+@dataclass
+class LineModel:
+    """View-independent precomputation for a scene: Srf-Node data and boundary classification.
+    Build once (`LineModel.build(scene, level)`) and reuse across views."""
+
+    srfnode: SrfNode
+    boundaries: BoundaryModel
+    level: object
+
+    @classmethod
+    def build(cls, scene, level=3, tile_cells: int = 4) -> "LineModel":
+        surfaces = scene.surfaces
+        return cls(SrfNode(surfaces, level, tile_cells), build_boundaries(surfaces), level)
+
+
+def default_level(scene, camera, size, cell_px: float = 24.0, lo: int = 1, hi: int = 6) -> np.ndarray:
+    """Per-surface refinement level so that a node cell spans about cell_px pixels in this view
+    (each knot span is split into 2**level pieces)."""
+    levels = []
+    for s in scene.surfaces:
+        (u0, u1), (v0, v1) = s.domain
+        nu = max(len(np.unique(s.knots_u[s.degree_u: s.shape[0] + 1])) - 1, 1)
+        nv = max(len(np.unique(s.knots_v[s.degree_v: s.shape[1] + 1])) - 1, 1)
+        t = np.linspace(0, 1, 9)
+        U, V = np.meshgrid(u0 + (u1 - u0) * t, v0 + (v1 - v0) * t, indexing="ij")
+        px = camera.project(s.evaluate(U, V), size)
+        lu = np.nanmax(np.nansum(np.linalg.norm(np.diff(px, axis=0), axis=-1), axis=0)) / nu
+        lv = np.nanmax(np.nansum(np.linalg.norm(np.diff(px, axis=1), axis=-1), axis=1)) / nv
+        span_px = max(float(lu), float(lv), 1.0) if np.isfinite(lu) and np.isfinite(lv) else 64.0 * cell_px
+        levels.append(int(np.clip(np.ceil(np.log2(span_px / cell_px)), lo, hi)))
+    return np.array(levels, int)
+
+
+def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float = 40.0, polish: bool = True,
+                    gbuffer=None, level=None, tol_px: float = 0.1, ctx=None, model: LineModel | None = None,
+                    kinds=KINDS) -> list:
+    """Silhouettes (Srf-Node), boundaries and creases of a scene for one view, with visibility.
+
+    Parameters
+    ----------
+    scene : Scene
+    camera : Camera, optional
+        Defaults to the scene's camera (or its three-quarter view), near/far fitted.
+    size : (W, H)
+    crease_angle : float
+        Degrees: shared boundaries and C0 knot isolines are lines where the surfaces bend more.
+    polish : bool
+        Move silhouette crossings onto E . n = 0 on the true surface (Illinois secant).
+    gbuffer : GBuffer, optional
+        For visibility; rendered here (`render_gbuffer`, tessellation 0.5 px) when not given.
+    level : int or array, optional
+        Refinement level (2**level pieces per knot span); default from the view (~24 px cells).
+    tol_px : float
+        Polish tolerance in pixels.
+    ctx : moderngl.Context, optional
+        GL context for the G-buffer.
+    model : LineModel, optional
+        Precomputed view-independent data (its level wins over `level`).
+    kinds : tuple of str
+        Which kinds of line to compute.
+
+    Returns
+    -------
+    list of Curve
+
+    References
+    ----------
+    A. Gooch, "Interactive Non-Photorealistic Technical Illustration", MS thesis, Utah 1998, 4.1.
+    """
+    size = (int(size[0]), int(size[1]))
+    cam = scene.resolved_camera(size, camera)
+    if model is None:
+        lv = default_level(scene, cam, size) if level is None else level
+        model = LineModel.build(scene, lv)
+    surfaces = scene.surfaces
+    part_of = scene.part_of_surface()
+    raw = []  # (kind, dict)
+    if "silhouette" in kinds:
+        res = model.srfnode.silhouettes(cam, size, polish=polish, tol_px=tol_px)
+        raw += [("silhouette", pl) for pl in res.polylines]
+    if "boundary" in kinds or "crease" in kinds:
+        for ln in sample_lines(surfaces, model.boundaries, cam, size, crease_angle):
+            if ln["kind"] in kinds:
+                ln["surface"] = np.full(len(ln["xyz"]), ln["surface"], np.int64)
+                raw.append((ln["kind"], ln))
+    if not raw:
+        return []
+    if gbuffer is None:
+        from ..gbuffer import render_gbuffer
+
+        gbuffer = render_gbuffer(scene, cam, size, tol_px=0.5, ctx=ctx)
+    allxyz = np.concatenate([d["xyz"] for _, d in raw])
+    vis = visible_points(allxyz, gbuffer, cam)
+    px = cam.project(allxyz, size)
+    depth = -cam.to_view(allxyz)[:, 2]
+    curves, o = [], 0
+    for kind, d in raw:
+        n = len(d["xyz"])
+        sl = slice(o, o + n)
+        o += n
+        sf = np.asarray(d["surface"], np.int64)
+        curves.append(Curve(kind=kind, part=int(part_of[sf[0]]), surface=int(sf[0]) + 1, uv=d["uv"], xyz=d["xyz"],
+                            px=px[sl], visible=vis[sl], closed=bool(d["closed"]), surfaces=sf + 1, depth=depth[sl]))
+    return curves
+
+
+def lines_to_json(curves, size) -> dict:
+    """The CONTRACT section 4 object: {"image_size": [W, H], "curves": [...]}.
+
+    Each curve has kind, part, surface, uv, xyz, px, visible, plus "closed" (the last point joins
+    the first) and, for a silhouette chained across surfaces, "surfaces" (one number per point).
+    """
+    out = []
+    for c in curves:
+        d = {"kind": c.kind, "part": int(c.part), "surface": int(c.surface),
+             "uv": np.asarray(c.uv, float).round(12).tolist(), "xyz": np.asarray(c.xyz, float).tolist(),
+             "px": np.asarray(c.px, float).round(6).tolist(), "visible": [bool(x) for x in c.visible],
+             "closed": bool(c.closed)}
+        if c.surfaces is not None and np.any(c.surfaces != c.surface):
+            d["surfaces"] = [int(x) for x in c.surfaces]
+        out.append(d)
+    return {"image_size": [int(size[0]), int(size[1])], "curves": out}
+
+
+__all__ = ["Curve", "LineModel", "geometric_lines", "lines_to_json", "lines_to_svg", "visible_points", "SrfNode",
+           "default_level", "KINDS"]
