@@ -71,6 +71,8 @@ def _style_options(p: argparse.ArgumentParser):
     g.add_argument("--background", type=_vec3, help="background colour R,G,B in [0, 1]")
     g.add_argument("--light", type=_vec3, help="direction toward the light X,Y,Z")
     g.add_argument("--light-space", choices=["view", "world"], help="light fixed to the camera or the scene")
+    g.add_argument("--material", choices=["matte", "metal"], help="material of every part (matte: Gooch tone; metal: bands)")
+    g.add_argument("--color", type=_vec3, help="diffuse colour k_d R,G,B of every part")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -170,6 +172,12 @@ def style_from_args(scene, args):
         from .scene import Light
 
         scene.light = Light(direction=args.light or scene.light.direction, space=args.light_space or scene.light.space)
+    if getattr(args, "material", None) or getattr(args, "color", None) is not None:
+        from .scene import Material
+
+        for p in scene.parts:
+            p.material = Material(type=args.material or p.material.type,
+                                  color=args.color if args.color is not None else p.material.color)
     scene.style = st
     return st
 
