@@ -20,8 +20,9 @@ Placement: the nearer pixel of the pair (REFERENCE "mark the nearer one").  With
 pair its crossing falls in: near a silhouette g = n . v goes to 0 like the square root of the
 distance to it, so g^2 is extrapolated linearly from the near pixel and its inner neighbour; when
 the zero lies more than half a pixel beyond the near pixel's centre, the farther pixel is marked.
-Marking on the near pixel alone puts line pixels up to 1 px off the true curve (p95 about
-0.93 px on a circle); the sub-pixel choice halves that.
+Likewise a part line or a crease (two sheets meeting with no depth jump) goes on the pixel nearer the crossing
+of the two sides' extrapolated w.  Marking on the near pixel alone puts line pixels up to 1 px
+off the true curve (p95 about 0.93 px on a circle); the sub-pixel choice halves that.
 
 The GPU pass (shaders/edges.frag) evaluates the same float32 expressions per pixel; the masks
 agree except where an expression lands within rounding of a threshold (see tests/test_edges.py).
@@ -35,7 +36,7 @@ import numpy as np
 from .gbuffer import GBuffer
 
 #: default jump threshold, in pixel footprints of depth
-DEPTH_JUMP_PX = 2.0
+DEPTH_JUMP_PX = 8.0
 
 BIT_CONTOUR, BIT_CREASE, BIT_PART = 1, 2, 4
 
@@ -116,7 +117,7 @@ def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float =
     crease_angle : float
         Normal angle in degrees above which neighbours make a crease (default 40).
     depth_jump_px : float
-        Second-difference threshold of the depth test, in pixel footprints (default 2).
+        Second-difference threshold of the depth test, in pixel footprints (default 8).
     subpixel : bool
         Place smooth silhouettes on the pixel their crossing falls in (see module notes);
         False marks the nearer pixel always.
@@ -198,8 +199,16 @@ def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float =
         n0, n1 = sh(npd, 0), sh(npd, 1)
         crease = smooth & ((n0 * n1).sum(-1) < cos_c)
         part = smooth & (sh(idp, 0) != sh(idp, 1))
-        for bit, m_p, m_q in ((BIT_CONTOUR, mark_p, mark_q), (BIT_CREASE, crease & p_near, crease & ~p_near),
-                              (BIT_PART, part & p_near, part & ~p_near)):
+        part_p = p_near
+        if subpixel:
+            # two sheets meeting (a part line or a crease): extrapolate each side's w across the
+            # pair; the crossing of the two lines is nearer the pixel whose mismatch |f| is smaller
+            f_p = w0 - (w1 + w1 - w2)
+            f_q = (w0 + w0 - wm) - w1
+            cross = fm & f2 & (f_p * f_q < 0)
+            part_p = np.where(cross, np.abs(f_p) <= np.abs(f_q), p_near)
+        for bit, m_p, m_q in ((BIT_CONTOUR, mark_p, mark_q), (BIT_CREASE, crease & part_p, crease & ~part_p),
+                              (BIT_PART, part & part_p, part & ~part_p)):
             if axis == 1:
                 out[:, :-1] |= (m_p * bit).astype(np.uint8)
                 out[:, 1:] |= (m_q * bit).astype(np.uint8)

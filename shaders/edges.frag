@@ -25,6 +25,7 @@ Px load(ivec2 p) {
 
 // bits for pixel p (want_p) or q of the pair (p, q = p + dir); m = p - dir, q2 = q + dir
 uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
+    if (!inside(pp) || !inside(pp + dir)) return 0u;   // the image border is no edge
     Px m = load(pp - dir), p = load(pp), q = load(pp + dir), q2 = load(pp + 2 * dir);
     float d = q.w - p.w;
     float eL = m.fg ? abs(d - (p.w - m.w)) : abs(d);
@@ -45,10 +46,19 @@ uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
     bool mine_near = want_p == p_near;    // this pixel is the nearer one of the pair
     uint bits = 0u;
     if (disc && (mine_near != shift)) bits |= 1u;
-    if (both && !jump && mine_near) {
+    if (both && !jump) {
         ivec2 a = pp, b = pp + dir;
-        if (dot(normal_at(a), normal_at(b)) < u_cos_crease) bits |= 2u;
-        if (part_at(a) != part_at(b)) bits |= 4u;
+        // two sheets meeting: the pixel nearer the crossing of both sides' extrapolated w
+        bool side_p = p_near;
+        if (u_subpixel) {
+            float f_p = p.w - (q.w + q.w - q2.w);
+            float f_q = (p.w + p.w - m.w) - q.w;
+            if (m.fg && q2.fg && f_p * f_q < 0.0) side_p = abs(f_p) <= abs(f_q);
+        }
+        if (want_p == side_p) {
+            if (dot(normal_at(a), normal_at(b)) < u_cos_crease) bits |= 2u;
+            if (part_at(a) != part_at(b)) bits |= 4u;
+        }
     }
     return bits;
 }

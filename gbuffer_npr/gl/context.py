@@ -56,17 +56,54 @@ def create_context(backend: str = "egl", standalone: bool = True, require: int =
         raise GLError(f"moderngl is not importable ({e}); pip install moderngl") from None
     if standalone and backend == "egl" and ctypes.util.find_library("EGL") is None:
         raise GLError(f"no libEGL found: {INSTALL_HINT}")
+    chatter = _StderrCapture()  # the driver's own "libEGL warning" lines go into our message
     try:
-        if standalone:
-            kw = {"backend": backend} if backend else {}
-            ctx = moderngl.create_context(standalone=True, require=require, **kw)
-        else:
-            ctx = moderngl.create_context(require=require)
+        with chatter:
+            if standalone:
+                kw = {"backend": backend} if backend else {}
+                ctx = moderngl.create_context(standalone=True, require=require, **kw)
+            else:
+                ctx = moderngl.create_context(require=require)
     except Exception as e:  # moderngl raises plain Exception with a driver message
         msg = " ".join(str(e).split()) or type(e).__name__
+        extra = " ".join(chatter.text.split())
+        extra = f" [driver: {extra[:300]}]" if extra else ""
         raise GLError(f"could not create an OpenGL {require // 100}.{require % 100 // 10} context "
-                      f"({backend or 'current'}): {msg}; {INSTALL_HINT}") from None
+                      f"({backend or 'current'}): {msg}{extra}; {INSTALL_HINT}") from None
     return ctx
+
+
+class _StderrCapture:
+    """Redirect file descriptor 2 (where libEGL/Mesa print) to a temporary file for a moment."""
+
+    def __init__(self):
+        self.text = ""
+
+    def __enter__(self):
+        import os
+        import sys
+        import tempfile
+
+        try:
+            sys.stderr.flush()
+            self._tmp = tempfile.TemporaryFile()
+            self._saved = os.dup(2)
+            os.dup2(self._tmp.fileno(), 2)
+        except (OSError, ValueError):
+            self._saved = None
+        return self
+
+    def __exit__(self, *exc):
+        import os
+
+        if self._saved is None:
+            return False
+        os.dup2(self._saved, 2)
+        os.close(self._saved)
+        self._tmp.seek(0)
+        self.text = self._tmp.read().decode(errors="replace")
+        self._tmp.close()
+        return False
 
 
 @dataclass
