@@ -113,6 +113,9 @@ class IgesFile:
         self._global()
         self._directory()
         self._parameters()
+        if not self.sec["T"]:
+            last = max(self.entities.values(), key=lambda e: e.de)
+            self.fail(f"no terminate section (T): the file is truncated after line {self.n_lines}", last, self.n_lines)
 
     # ------------------------------------------------------------------ errors
     def fail(self, msg: str, entity: Entity | None = None, line: int | None = None):
@@ -150,9 +153,10 @@ class IgesFile:
         for c in "GDP":
             if not sec[c]:
                 self.fail(f"no {'global directory parameter'.split()['GDP'.index(c)]} section ({c}); truncated?")
-        if not sec["T"]:
-            self.fail(f"no terminate section (T): the file is truncated after line {len(lines)}")
         self.sec = sec
+        self.n_lines = len(lines)
+        if not sec["T"]:
+            return  # truncated: entities are checked first, so the message names the one cut off
         t = sec["T"][0]
         counts = {}
         for i, c in enumerate("SGDP"):

@@ -13,6 +13,7 @@ Without the extra, `load_step` raises InputError with the install line.
 from __future__ import annotations
 
 import math
+import re
 import warnings
 
 import numpy as np
@@ -119,6 +120,26 @@ def _bspline(face):
 
     surf = BRep_Tool.Surface_s(face)
     bs = GeomConvert.SurfaceToBSplineSurface_s(surf)
+    return bs
+
+
+def segment_to_face(bs, face):
+    """The B-spline cut to the face's uv box (Geom_BSplineSurface.Segment: the same surface on a
+    sub-domain, with a control net that hugs the face, so scene bounds frame the part)."""
+    from OCP.BRepTools import BRepTools
+
+    bs = _as_bs(bs.Copy())
+    if bs.IsUPeriodic():
+        bs.SetUNotPeriodic()
+    if bs.IsVPeriodic():
+        bs.SetVNotPeriodic()
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    a0, a1, b0, b1 = bs.Bounds()
+    pu, pv = 1e-3 * (a1 - a0), 1e-3 * (b1 - b0)
+    u0, u1 = max(a0, u0 - pu), min(a1, u1 + pu)
+    v0, v1 = max(b0, v0 - pv), min(b1, v1 + pv)
+    if u1 > u0 and v1 > v0 and (u1 - u0 < 0.98 * (a1 - a0) or v1 - v0 < 0.98 * (b1 - b0)):
+        bs.Segment(u0, u1, v0, v1)
     return bs
 
 
@@ -248,7 +269,7 @@ def shape_to_scene(shape, path: str, convert: bool = True) -> Scene:
     for k, face in enumerate(faces(shape)):
         where = f"{path}, face {k + 1}"
         try:
-            p, q, ku, kv, P, W = bspline_arrays(_bspline(face))
+            p, q, ku, kv, P, W = bspline_arrays(segment_to_face(_bspline(face), face))
             s = NurbsSurface(p, q, ku, kv, P, W, where=where)
             res = face_loops(face, s.domain)
         except InputError as e:
@@ -287,6 +308,122 @@ def _into_domain(loops, s):
     return out
 
 
+_INSTANCE = re.compile(r"^\s*#(\d+)\s*=\s*(\(?\s*[A-Za-z_0-9]*)")
+_STRING = re.compile(r"'(?:[^']|'')*'")
+
+
+def check_step_text(path: str) -> None:
+    """Lexical checks of a STEP Part 21 file before OpenCascade sees it, so bad input names the
+    instance and the line: truncation, references to undefined instances (wrong pointers), and
+    B-spline knot multiplicities that do not match the pole count (bad counts)."""
+    try:
+        with open(path, "rb") as fh:
+            text = fh.read().decode("latin-1")
+    except OSError as e:
+        raise InputError(f"{path}: cannot read ({e.strerror})") from None
+    lines = text.splitlines()
+    if not lines or not lines[0].strip().upper().startswith("ISO-10303-21"):
+        raise InputError(f"{path}, line 1: not a STEP file (no ISO-10303-21 header)")
+    records, cur = [], None  # (id, type, first line, text)
+    in_data = False
+    for n, ln in enumerate(lines, 1):
+        st = ln.strip()
+        if not in_data:
+            in_data = st.upper() == "DATA;"
+            continue
+        if cur is None:
+            if st.upper() == "ENDSEC;":
+                in_data = False
+                continue
+            m = _INSTANCE.match(ln)
+            if not m:
+                if st:
+                    raise InputError(f"{path}, line {n}: expected an instance '#n = ...;', got {st[:40]!r}")
+                continue
+            cur = [int(m.group(1)), m.group(2).strip("( ") or "(complex)", n, ln]
+        else:
+            cur[3] += ln
+        if _STRING.sub("", cur[3]).rstrip().endswith(";"):
+            records.append(tuple(cur))
+            cur = None
+    if cur is not None:
+        raise InputError(f"{path}, #{cur[0]} ({cur[1]}), line {cur[2]}: record not terminated by ';' "
+                         "(the file is truncated)")
+    if not any(ln.strip().upper().startswith("END-ISO-10303-21") for ln in lines[-3:]):
+        last = records[-1] if records else (0, "none", len(lines), "")
+        raise InputError(f"{path}, #{last[0]} ({last[1]}), line {last[2]}: no END-ISO-10303-21 after it "
+                         "(the file is truncated)")
+    ids = {r[0] for r in records}
+    for rid, typ, n, body in records:
+        b = _STRING.sub("''", body.split("=", 1)[1])
+        for ref in re.findall(r"#(\d+)", b):
+            if int(ref) not in ids:
+                raise InputError(f"{path}, #{rid} ({typ}), line {n}: refers to #{ref}, which is not defined "
+                                 "(wrong pointer)")
+        if "B_SPLINE_SURFACE_WITH_KNOTS" in b or "B_SPLINE_CURVE_WITH_KNOTS" in b:
+            _check_bspline_counts(path, rid, typ, n, b)
+
+
+def _check_bspline_counts(path, rid, typ, n, body):
+    """sum(multiplicities) == poles + degree + 1 in each direction."""
+    def lists(s):  # top-level (...) groups of a parameter string, as raw strings
+        out, depth, start = [], 0, None
+        for i, c in enumerate(s):
+            if c == "(":
+                depth += 1
+                if depth == 1:
+                    start = i
+            elif c == ")":
+                depth -= 1
+                if depth == 0:
+                    out.append(s[start + 1: i])
+        return out
+
+    def args(name):
+        k = body.find(name + "(")
+        if k < 0:
+            return None
+        return lists(body[k + len(name):])[0]
+
+    where = f"{path}, #{rid} ({typ}), line {n}"
+    surf = "B_SPLINE_SURFACE" in body
+    base = args("B_SPLINE_SURFACE" if surf else "B_SPLINE_CURVE")
+    knots = args("B_SPLINE_SURFACE_WITH_KNOTS" if surf else "B_SPLINE_CURVE_WITH_KNOTS")
+    if knots is None:
+        return
+    k0 = 0  # index of the first multiplicity list among knots' groups
+    if base is None:  # simple form: one record holds degree, poles and knots
+        base, k0 = knots, 1
+    try:
+        head = [t.strip() for t in base.split(",")]
+        if surf:
+            if head[0].startswith("'"):
+                head = head[1:]
+            p, q = int(head[0]), int(head[1])
+            rows = lists(lists(base)[0]) if lists(base) else []
+            nu, nv = len(rows), len(rows[0].split(",")) if rows else 0
+            groups = lists(knots)
+            mu = [int(x) for x in groups[k0].split(",")]
+            mv = [int(x) for x in groups[k0 + 1].split(",")]
+            for d, deg, npole, mult in (("u", p, nu, mu), ("v", q, nv, mv)):
+                if sum(mult) != npole + deg + 1:
+                    raise InputError(f"{where}: {d} knot multiplicities sum to {sum(mult)}, want poles {npole} + "
+                                     f"degree {deg} + 1 = {npole + deg + 1} (bad count)")
+        else:
+            if head[0].startswith("'"):
+                head = head[1:]
+            p = int(head[0])
+            npole = len(lists(base)[0].split(","))
+            mult = [int(x) for x in lists(knots)[k0].split(",")]
+            if sum(mult) != npole + p + 1:
+                raise InputError(f"{where}: knot multiplicities sum to {sum(mult)}, want poles {npole} + degree {p} "
+                                 f"+ 1 = {npole + p + 1} (bad count)")
+    except InputError:
+        raise
+    except (ValueError, IndexError):
+        raise InputError(f"{where}: malformed B-spline parameters") from None
+
+
 def load_step(path: str) -> Scene:
     """Load a STEP (.step/.stp) or IGES file through OpenCascade (the `cad` extra).
 
@@ -304,6 +441,13 @@ def load_step(path: str) -> Scene:
     InputError
         Without the extra (naming the pip install line), or when OpenCascade cannot read the file.
     """
+    _need_occ(path)
+    import os
+
+    if not os.path.exists(path):
+        raise InputError(f"{path}: no such file")
+    if os.path.splitext(path)[1].lower() in (".step", ".stp"):
+        check_step_text(path)
     shape = read_shape(path)
     return shape_to_scene(shape, path)
 
