@@ -20,6 +20,7 @@ from scipy.spatial import Delaunay, cKDTree
 
 LOOP_STEP = 0.25  # max loop segment in grid cells
 CLEARANCE = 0.5  # grid vertices nearer than this (cells) to a loop are dropped
+SAMPLES_PER_DIAGONAL = 400  # boundary classification: sample spacing, scene diagonal / this
 
 
 def loops_of(surface) -> list | None:
@@ -214,9 +215,18 @@ def classify_boundaries(scene, rel_tol: float = 1e-4):
         arccos |n_a . n_b| (face orientation in files is not reliable), so 0 at a tangent join.
     """
     surfaces = scene.surfaces
+    lo, hi = scene.bounds()
+    step = float(np.linalg.norm(hi - lo)) / SAMPLES_PER_DIAGONAL
     recs = []
     for i, s in enumerate(surfaces):
         for lp in _surface_loops(s):
+            # resample in uv so 3D samples are at most `step` apart (straight edges have 2 points)
+            uv = clamp_uv(s, lp)
+            L = np.linalg.norm(np.diff(s.evaluate(uv[:, 0], uv[:, 1]), axis=0), axis=1)
+            k = np.maximum(1, np.ceil(L / step).astype(np.int64))
+            rep = np.repeat(np.arange(len(L)), k)
+            f = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+            lp = np.vstack([lp[:-1][rep] + (lp[1:][rep] - lp[:-1][rep]) * f[:, None], lp[-1:]])
             uv = clamp_uv(s, lp)
             recs.append((i, lp, s.evaluate(uv[:, 0], uv[:, 1]), s.normals(uv[:, 0], uv[:, 1])))
     if not recs:
@@ -230,7 +240,6 @@ def classify_boundaries(scene, rel_tol: float = 1e-4):
     local = np.arange(len(P)) - np.repeat(starts, lens)
     nxt = np.where(local + 1 < np.repeat(lens, lens), np.arange(len(P)) + 1, np.arange(len(P)))
     prv = np.where(local > 0, np.arange(len(P)) - 1, np.arange(len(P)))
-    lo, hi = P.min(0), P.max(0)
     tol = rel_tol * float(np.linalg.norm(hi - lo))
     tree = cKDTree(P)
     k = min(16, len(P))
