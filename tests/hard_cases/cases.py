@@ -253,3 +253,262 @@ def teaspoon(ctx=None):
             Result(name, "| |n| - 1 |", unit, 1e-12),
             Result(name, "normal vs exact where the data does not flip", dev, 1e-5, "rad"),
             Result(name, "flipped normals not turned to the inner side", wrong_side, 0)]
+
+
+# ============================================================================ rendering
+SIZE = (256, 256)
+
+
+def _render(scene, cam, ctx, size=SIZE, edges=True):
+    from gbuffer_npr.edges import edges_for_scene
+    from gbuffer_npr.gbuffer import render_gbuffer
+
+    gb = render_gbuffer(scene, cam, size, ctx=ctx)
+    em = edges_for_scene(scene, cam, size, ctx=ctx) if edges else None
+    return gb, em
+
+
+def _iou(a, b) -> float:
+    union = np.sum(a | b)
+    return float(np.sum(a & b) / union) if union else 1.0
+
+
+def _transformed_scene(scale, offset):
+    o = np.asarray(offset, float)
+    return scene_of({"ball": [sphere(o, scale)],
+                     "ring": [torus(o + scale * np.array([0, 0, -0.6]), 1.5 * scale, 0.3 * scale)],
+                     "floor": [plane(o + scale * np.array([-3, -3, -1.0]), (6 * scale, 0, 0), (0, 6 * scale, 0))]})
+
+
+@case("same scene at scales 1e-4..1e4 and offset 1e6, with its camera", "rendering", needs_gl=True)
+def scale_and_offset(ctx):
+    from gbuffer_npr import Camera
+
+    name = "scale 1e-4..1e4, offset 1e6"
+    worst_iou, worst_depth = {}, {}
+    for proj in ("perspective", "orthographic"):
+        def cam_for(scale, o):
+            eye = o + scale * np.array([4.0, 3.0, 2.0])
+            if proj == "perspective":
+                return Camera(eye=tuple(eye), target=tuple(o), up=(0, 0, 1), fov_y_deg=35)
+            return Camera(eye=tuple(eye), target=tuple(o), up=(0, 0, 1), projection="orthographic",
+                          ortho_height=5.0 * scale)
+        ref_gb, ref_em = _render(_transformed_scene(1.0, (0, 0, 0)), cam_for(1.0, np.zeros(3)), ctx)
+        fg_ref = ref_gb.id > 0
+        iou, dep = 1.0, 0.0
+        for scale, off in ((1e-4, 0.0), (1e4, 0.0), (1.0, 1e6), (1e-2, 1e6), (1e2, 1e6)):
+            o = np.array([off, -0.7 * off, 0.3 * off])
+            gb, em = _render(_transformed_scene(scale, o), cam_for(scale, o), ctx)
+            iou = min(iou, _iou(em.lines, ref_em.lines))
+            both = fg_ref & (gb.id > 0) & (gb.surface == ref_gb.surface)
+            rel = np.abs(gb.depth[both] / scale - ref_gb.depth[both]) / ref_gb.depth[both]
+            dep = max(dep, float(rel.max()))
+        worst_iou[proj], worst_depth[proj] = iou, dep
+    return [Result(name, f"1 - line IoU ({p})", 1 - worst_iou[p], 0.02) for p in worst_iou] + \
+           [Result(name, f"depth relative error ({p})", worst_depth[p], 1e-5) for p in worst_depth]
+
+
+def _ray_plane_depth(cam, size, z0):
+    """Analytic view depth of the plane z = z0 at every pixel centre (inf where missed)."""
+    W, H = size
+    px, py = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    o, d = cam.rays(px, py, size)
+    t = (z0 - o[..., 2]) / d[..., 2]
+    hit = o + t[..., None] * d
+    depth = -cam.to_view(hit)[..., 2]
+    return np.where(t > 0, depth, np.inf), hit
+
+
+@case("near/far 1e-7, two surfaces 1e-5 (relative) apart", "rendering", needs_gl=True)
+def depth_range(ctx):
+    """Two planes of two parts, z = 0 (front, seen from above) and z = -1e-5 d, near = 1e-7 far:
+    the front one must win at every pixel (no depth fighting), depth as ray-cast."""
+    from gbuffer_npr import Camera
+
+    d = 10.0
+    cam = Camera(eye=(0.3, -0.2, d), target=(0, 0, 0), up=(0, 1, 0), fov_y_deg=40, near=1e-6 * d, far=10.0 * d)
+    L = 20.0
+    front = plane((-L, -L, 0.0), (2 * L, 0, 0), (0, 2 * L, 0))
+    back = plane((-L, -L, -1e-5 * d), (2 * L, 0, 0), (0, 2 * L, 0))
+    out = []
+    for order in (("front", "back"), ("back", "front")):
+        sc = scene_of({k: [front if k == "front" else back] for k in order})
+        gb, _ = _render(sc, cam, ctx, edges=False)
+        front_id = order.index("front") + 1
+        fg = gb.id > 0
+        fighting = float(np.mean(gb.id[fg] != front_id))
+        truth, _ = _ray_plane_depth(cam, SIZE, 0.0)
+        rel = float(np.max(np.abs(gb.depth[fg] - truth[fg]) / truth[fg]))
+        out += [Result(f"near/far = 1e-7, gap 1e-5 relative (front drawn {'first' if order[0] == 'front' else 'last'})",
+                       "fraction of pixels showing the back surface", fighting, 0.0),
+                Result(f"near/far = 1e-7, gap 1e-5 relative (front drawn {'first' if order[0] == 'front' else 'last'})",
+                       "depth relative error vs ray cast", rel, 1e-6)]
+    return out
+
+
+@case("eye inside the scene's bounds, default near/far", "rendering", needs_gl=True)
+def eye_inside(ctx):
+    """Eye at 0.4 above a 60 x 60 floor, inside its bounds, looking at a unit sphere; near/far
+    fitted by default.  Depth against ray casting (plane and sphere), coverage against truth."""
+    from gbuffer_npr import Camera
+
+    ball = sphere((0, 0, 0), 1.0)
+    floor = plane((-30, -30, -1.0), (60, 0, 0), (0, 60, 0))
+    sc = scene_of({"ball": [ball], "floor": [floor]})
+    cam = sc.resolved_camera(SIZE, Camera(eye=(4.0, -3.0, -0.6), target=(0, 0, -0.2), up=(0, 0, 1), fov_y_deg=50))
+    gb, em = _render(sc, cam, ctx)
+    W, H = SIZE
+    px, py = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    o, d = cam.rays(px, py, SIZE)
+    # ray-sphere
+    b = np.sum(o * d, -1)
+    c = np.sum(o * o, -1) - 1
+    disc = b * b - c
+    ts = np.where(disc >= 0, -b - np.sqrt(np.maximum(disc, 0)), np.inf)
+    ts = np.where(ts > 0, ts, np.inf)
+    tp = (-1.0 - o[..., 2]) / d[..., 2]
+    hitp = o + tp[..., None] * d
+    tp = np.where((tp > 0) & (np.abs(hitp[..., 0]) <= 30) & (np.abs(hitp[..., 1]) <= 30), tp, np.inf)
+    t = np.minimum(ts, tp)
+    truth_fg = np.isfinite(t)
+    zt = -cam.to_view(o + np.where(truth_fg, t, 0)[..., None] * d)[..., 2]
+    fg = gb.id > 0
+    both = fg & truth_fg
+    # away from silhouettes: both the pixel and its 4 neighbours hit the same object in truth
+    obj = np.where(ts <= tp, 1, 2) * truth_fg
+    inner = both.copy()
+    for sh in ((0, 1), (0, -1), (1, 1), (1, -1)):
+        inner &= np.roll(obj, sh[1], axis=sh[0]) == obj
+    # depth error as a distance along the true normal, in pixel footprints: the tessellation
+    # promises a chordal error <= tol_px = 0.5 px
+    hit = o + np.where(truth_fg, t, 0)[..., None] * d
+    n_true = np.where((ts <= tp)[..., None], hit, np.array([0, 0, 1.0]))
+    n_true /= np.linalg.norm(n_true, axis=-1, keepdims=True)
+    cos_t = np.abs(np.sum(n_true * d, -1))
+    ray_len = (gb.depth - zt) / np.maximum(np.abs(np.sum(d * -cam.rotation[2], -1)), 1e-12)
+    err_px = np.abs(ray_len) * cos_t / cam.pixel_size_at(zt, SIZE[1])
+    normal_px = float(np.max(err_px[inner]))
+    rel = float(np.max(np.abs(gb.depth[inner & (obj == 2)] - zt[inner & (obj == 2)]) / zt[inner & (obj == 2)]))
+    cover = float(np.mean(fg[inner]))
+    name = "eye inside the scene bounds (near/far default)"
+    return [Result(name, "depth error along the normal (px footprints; tol_px 0.5)", normal_px, 0.5, "px"),
+            Result(name, "depth relative error on the floor (exact plane)", rel, 1e-5),
+            Result(name, "missing pixels (fraction)", 1 - cover, 0.0),
+            Result(name, "NaN in depth or normal", int(np.isnan(gb.depth).sum() + np.isnan(gb.normal).sum()), 0)]
+
+
+def _false_lines(lines, mask, margin=2):
+    """Line pixels strictly inside `mask` (eroded by margin px): lines that should not be there."""
+    import cv2
+
+    k = np.ones((2 * margin + 1, 2 * margin + 1), np.uint8)
+    inner = cv2.erode(mask.astype(np.uint8), k, borderValue=0).astype(bool)
+    return int(np.sum(lines & inner))
+
+
+@case("plane at 89.5 degrees; camera in the plane of a patch", "rendering", needs_gl=True)
+def grazing(ctx):
+    from gbuffer_npr import Camera
+
+    out = []
+    L = 1000.0
+    floor = plane((-L, -L, 0.0), (2 * L, 0, 0), (0, 2 * L, 0))
+    for proj in ("perspective", "orthographic"):
+        # view direction 89.5 degrees from the plane's normal
+        a = np.radians(0.5)
+        eye = np.array([0.0, -L * 0.9, 2.0])
+        tgt = eye + np.array([0.0, np.cos(a), -np.sin(a)])
+        kw = dict(fov_y_deg=30) if proj == "perspective" else dict(projection="orthographic", ortho_height=4.0)
+        cam = Camera(eye=tuple(eye), target=tuple(tgt), up=(0, 0, 1), **kw)
+        sc = scene_of({"floor": [floor]})
+        gb, em = _render(sc, sc.resolved_camera(SIZE, cam), ctx)
+        fg = gb.id > 0
+        name = f"plane seen at 89.5 degrees ({proj})"
+        out += [Result(name, "false line pixels inside the plane", _false_lines(em.lines, fg), 0),
+                Result(name, "NaN in depth or normal", int(np.isnan(gb.depth).sum() + np.isnan(gb.normal).sum()), 0),
+                Result(name, "plane pixels found (should be > 0; 1 - fraction)", 1.0 - float(fg.mean() > 0), 0.0)]
+    # the eye exactly in the plane of a planar patch, a sphere behind it
+    patch = plane((-2, -2, 0.0), (4, 0, 0), (0, 4, 0))
+    ball = sphere((0, 6, 0.5), 1.0)
+    sc = scene_of({"patch": [patch], "ball": [ball]})
+    cam = sc.resolved_camera(SIZE, Camera(eye=(0.0, -6.0, 0.0), target=(0, 6, 0.0), up=(0, 0, 1), fov_y_deg=40))
+    gb, em = _render(sc, cam, ctx)
+    ball_mask = gb.id == 2
+    # rows the edge-on patch may touch: the horizon row(s) at z = 0, one pixel either side
+    H = SIZE[1]
+    row = H / 2
+    band = np.zeros_like(ball_mask)
+    band[int(np.floor(row)) - 1:int(np.ceil(row)) + 1, :] = True
+    stray = em.lines & ~band
+    stray &= ~_dilate(_boundary(ball_mask), 1)
+    name = "camera in the plane of a planar patch"
+    out += [Result(name, "line pixels off the ball's outline and the patch's row", int(stray.sum()), 0),
+            Result(name, "patch pixels off its row", int(np.sum((gb.id == 1) & ~band)), 0),
+            Result(name, "NaN in depth or normal", int(np.isnan(gb.depth).sum() + np.isnan(gb.normal).sum()), 0)]
+    return out
+
+
+def _boundary(mask):
+    import cv2
+
+    m = mask.astype(np.uint8)
+    return (m - cv2.erode(m, np.ones((3, 3), np.uint8), borderValue=0)).astype(bool)
+
+
+def _dilate(mask, r):
+    import cv2
+
+    return cv2.dilate(mask.astype(np.uint8), np.ones((2 * r + 1, 2 * r + 1), np.uint8)).astype(bool)
+
+
+@case("sub-pixel surfaces", "rendering", needs_gl=True)
+def sub_pixel(ctx):
+    """Spheres of radius 0.05 px to 2 px on screen next to a normal one: tessellated coarsely
+    (a few vertices), covering at most the pixels their disc can touch, no NaN."""
+    from gbuffer_npr import Camera
+
+    cam = Camera(eye=(0, -10, 0), target=(0, 0, 0), up=(0, 0, 1), fov_y_deg=30)
+    f = cam.focal_px(SIZE[1])
+    radii_px = (0.05, 0.3, 2.0)
+    balls = {"big": [sphere((0, 0, 0), 1.0)]}
+    for i, rp in enumerate(radii_px):
+        balls[f"tiny{i}"] = [sphere((2.0 + i, 0, 1.5), rp * 10.0 / f)]
+    sc = scene_of(balls)
+    cam = sc.resolved_camera(SIZE, cam)
+    mesh = tessellate(sc, cam, SIZE, tol_px=0.5)
+    verts = [len(g.us) * len(g.vs) for g in mesh.grids if g.part > 1]
+    gb, em = _render(sc, cam, ctx)
+    over = 0
+    for i, rp in enumerate(radii_px):
+        n = int(np.sum(gb.id == i + 2))
+        over = max(over, n - int(np.ceil(np.pi * (rp + 1.5) ** 2)))
+    name = "sub-pixel spheres (0.05, 0.3, 2 px radius)"
+    return [Result(name, "most vertices of a tiny sphere", max(verts), 200),
+            Result(name, "pixels beyond the disc's reach", max(over, 0), 0),
+            Result(name, "NaN in depth or normal", int(np.isnan(gb.depth).sum() + np.isnan(gb.normal).sum()), 0)]
+
+
+@case("coincident surfaces of two parts", "rendering", needs_gl=True)
+def coincident_parts(ctx):
+    """The same plane patch in part 1 and part 2 (and a sphere in both): one winner everywhere
+    (no speckle) and the same winner on every run."""
+    from gbuffer_npr import Camera
+
+    p = plane((-1, -1, 0.0), (2, 0, 0), (0, 2, 0), degree=2)
+    q = plane((-1, -1, 0.0), (2, 0, 0), (0, 2, 0), degree=2)
+    s1, s2 = sphere((0, 0, 1.2), 0.5), sphere((0, 0, 1.2), 0.5)
+    sc = scene_of({"a": [p, s1], "b": [q, s2]})
+    cam = sc.resolved_camera(SIZE, Camera(eye=(2.5, -2.0, 2.5), target=(0, 0, 0.3), up=(0, 0, 1), fov_y_deg=40))
+    ids = []
+    for _ in range(3):
+        gb, em = _render(sc, cam, ctx)
+        ids.append(gb.id.copy())
+    fg = ids[0] > 0
+    counts = np.bincount(ids[0][fg], minlength=3)[1:]
+    minority = float(counts.min() / counts.sum())
+    nondet = int(sum(np.sum(ids[0] != x) for x in ids[1:]))
+    part_lines = int(np.sum(em.part))
+    name = "coincident surfaces of two parts"
+    return [Result(name, "minority part's share of the pixels (speckle)", minority, 0.0),
+            Result(name, "pixels differing between runs", nondet, 0),
+            Result(name, "part-boundary line pixels (there is no boundary)", part_lines, 0)]
