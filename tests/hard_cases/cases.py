@@ -84,8 +84,8 @@ def analytic_scales(ctx=None):
                 worst["ratio_p"] = max(worst["ratio_p"], ep / rel)
                 worst["ratio_n"] = max(worst["ratio_n"], en / rel)
     name = "sphere and torus, scale 1e-4..1e4, offset 0 or 1e6"
-    return [Result(name, "point error / (eps (|c| + r) / r)", worst["ratio_p"], 16.0, "x"),
-            Result(name, "normal angle / (eps (|c| + r) / r)", worst["ratio_n"], 64.0, "x"),
+    return [Result(name, "point error / (eps (norm(c) + r) / r)", worst["ratio_p"], 16.0, "x"),
+            Result(name, "normal angle / (eps (norm(c) + r) / r)", worst["ratio_n"], 64.0, "x"),
             Result(name, "worst normal angle (r = 1e-4 at 1e6)", worst["normal"], 1e-4, "rad")]
 
 
@@ -250,7 +250,7 @@ def teaspoon(ctx=None):
         wrong_side += int(np.sum(ok & flips & (np.sum(N * inner, axis=-1) <= 0)))
     name = f"teaspoon patches 12-15 ({n_flip} grid points where the data's normal flips)"
     return [Result(name, "non-finite normals", bad, 0),
-            Result(name, "| |n| - 1 |", unit, 1e-12),
+            Result(name, "max abs(norm(n) - 1)", unit, 1e-12),
             Result(name, "normal vs exact where the data does not flip", dev, 1e-5, "rad"),
             Result(name, "flipped normals not turned to the inner side", wrong_side, 0)]
 
@@ -512,3 +512,112 @@ def coincident_parts(ctx):
     return [Result(name, "minority part's share of the pixels (speckle)", minority, 0.0),
             Result(name, "pixels differing between runs", nondet, 0),
             Result(name, "part-boundary line pixels (there is no boundary)", part_lines, 0)]
+
+
+# ============================================================================ silhouettes
+def _sphere_silhouette(cam, c, r, n=20000):
+    """Closed-form silhouette circle of a sphere (cases/README.md), world points."""
+    c = np.asarray(c, float)
+    if cam.is_ortho:
+        axis = -cam.rotation[2] * -1  # the view direction f (rows s, u, -f)
+        centre, rad = c, r
+    else:
+        e = np.asarray(cam.eye)
+        dvec = c - e
+        d2 = float(dvec @ dvec)
+        centre, rad = c - dvec * r * r / d2, r * np.sqrt(1 - r * r / d2)
+        axis = dvec
+    axis = axis / np.linalg.norm(axis)
+    a = np.cross(axis, [1.0, 0, 0] if abs(axis[0]) < 0.9 else [0, 1.0, 0])
+    a /= np.linalg.norm(a)
+    b = np.cross(axis, a)
+    t = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    return centre + rad * (np.cos(t)[:, None] * a + np.sin(t)[:, None] * b)
+
+
+def _torus_silhouette(cam, R, r, n=200000):
+    """Closed form for the torus about z at 0 (cases/README.md): A cos phi + B sin phi + r = 0."""
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    if cam.is_ortho:
+        f = -cam.rotation[2]  # direction of sight; E . n = 0 with E = f: A = -(f_xy . radial), B = -f_z
+        A = -(f[0] * np.cos(th) + f[1] * np.sin(th))
+        B = -f[2] * np.ones_like(th)
+        rr = 0.0
+    else:
+        e = np.asarray(cam.eye)
+        A = R - (e[0] * np.cos(th) + e[1] * np.sin(th))
+        B = -e[2] * np.ones_like(th)
+        rr = r
+    m = np.hypot(A, B)
+    ok = m >= rr
+    base = np.arctan2(B, A)
+    acos = np.arccos(np.clip(-rr / np.where(m > 0, m, 1), -1, 1))
+    pts = []
+    for sgn in (1, -1):
+        phi = base + sgn * acos
+        P = np.stack([(R + r * np.cos(phi)) * np.cos(th), (R + r * np.cos(phi)) * np.sin(th), r * np.sin(phi)], -1)
+        pts.append(P[ok])
+    return np.concatenate(pts)
+
+
+def _silhouette_scores(curves, truth_world, cam, size=SIZE):
+    """Max px distance of silhouette points from the truth, and the fraction of (in-image) truth
+    points with no silhouette point within 1.5 px (CONTRACT's default tolerance)."""
+    from scipy.spatial import cKDTree
+
+    sil = [c for c in curves if c.kind == "silhouette"]
+    if not sil:
+        return np.inf, 1.0
+    pts = np.concatenate([c.px for c in sil])
+    dense = np.concatenate([_densify(c.px, c.closed) for c in sil])
+    tpx = cam.project(truth_world, size)
+    inside = (tpx[:, 0] >= 0) & (tpx[:, 0] <= size[0]) & (tpx[:, 1] >= 0) & (tpx[:, 1] <= size[1])
+    tpx = tpx[inside]
+    prec = float(cKDTree(tpx).query(pts)[0].max())
+    miss = float(np.mean(cKDTree(dense).query(tpx)[0] > 1.5))
+    return prec, miss
+
+
+def _densify(px, closed, step=0.25):
+    """The polyline through px (closed or not) sampled at most `step` pixels apart."""
+    P = np.concatenate([px, px[:1]]) if closed and len(px) > 1 else px
+    if len(P) < 2:
+        return P
+    seg = np.diff(P, axis=0)
+    k = np.maximum(1, np.ceil(np.linalg.norm(seg, axis=-1) / step)).astype(int)
+    t = np.concatenate([np.arange(n) / n for n in k])
+    i = np.repeat(np.arange(len(seg)), k)
+    return np.concatenate([P[i] + t[:, None] * seg[i], P[-1:]])
+
+
+@case("silhouettes through nodes, along cell edges, at cusps, on a seam", "silhouettes", needs_gl=True)
+def silhouettes(ctx):
+    from gbuffer_npr import Camera
+    from gbuffer_npr.silhouettes import geometric_lines
+
+    ball = sphere()
+    ring = torus()
+    configs = [
+        ("sphere, orthographic along x: silhouette through nodes, on cell edges u = 1/4, 3/4",
+         ball, Camera(eye=(5, 0, 0), target=(0, 0, 0), up=(0, 0, 1), projection="orthographic", ortho_height=2.5)),
+        ("sphere, eye at -sqrt(2) z: silhouette on the node row v = 1/4",
+         ball, Camera(eye=(0, 0, -np.sqrt(2.0)), target=(0, 0, 0), up=(0, 1, 0), fov_y_deg=120)),
+        ("sphere, orthographic along y: silhouette on the seam u = 0 = 1",
+         ball, Camera(eye=(0, -5, 0), target=(0, 0, 0), up=(0, 0, 1), projection="orthographic", ortho_height=2.5)),
+        ("sphere, perspective from -y: silhouette crossing the seam",
+         ball, Camera(eye=(0.0, -5.0, 0.0), target=(0, 0, 0), up=(0, 0, 1), fov_y_deg=30)),
+        ("torus nearly edge-on (1.4 degrees): cusps", ring,
+         Camera(eye=(0, -6, 0.15), target=(0, 0, 0), up=(0, 0, 1), fov_y_deg=40)),
+        ("torus nearly edge-on, orthographic", ring,
+         Camera(eye=(0, -6, 0.15), target=(0, 0, 0), up=(0, 0, 1), projection="orthographic", ortho_height=4.5)),
+    ]
+    out = []
+    for name, surf, cam in configs:
+        sc = scene_of({"s": [surf]})
+        cam = sc.resolved_camera(SIZE, cam)
+        curves = geometric_lines(sc, cam, SIZE, kinds=("silhouette",), ctx=ctx)
+        truth = _sphere_silhouette(cam, (0, 0, 0), 1.0) if surf is ball else _torus_silhouette(cam, 1.5, 0.5)
+        prec, miss = _silhouette_scores(curves, truth, cam)
+        out += [Result(name, "max distance of silhouette points from truth", prec, 0.25, "px"),
+                Result(name, "truth points with no silhouette point within 1.5 px", miss, 0.01)]
+    return out
