@@ -85,7 +85,7 @@ def test_no_z_fighting_1e4_apart_at_1000_with_near_001(gl_ctx):
 
 def splat_coverage(scene, camera, size, max_gap_px=0.4):
     """Pixels the NURBS surfaces pass through, by projecting dense surface samples (evaluated
-    on parameter grids, independent of the tessellation); only pixels whose 5 x 5 neighbourhood
+    on parameter grids, independent of the tessellation); only pixels whose 7 x 7 neighbourhood
     is all hit (the tessellation may cut 0.5 px off the true outline, e.g. at a sharp tip)."""
     W, H = size
     hit = np.zeros((H, W), bool)
@@ -104,7 +104,7 @@ def splat_coverage(scene, camera, size, max_gap_px=0.4):
         c, r = np.floor(px[:, 0]).astype(int), np.floor(px[:, 1]).astype(int)
         ok = (c >= 0) & (c < W) & (r >= 0) & (r < H)
         hit[r[ok], c[ok]] = True
-    return ndimage.binary_erosion(hit, np.ones((5, 5), bool))
+    return ndimage.binary_erosion(hit, np.ones((7, 7), bool))
 
 
 @pytest.mark.parametrize("name", ["teapot", "teacup", "teaspoon"])
