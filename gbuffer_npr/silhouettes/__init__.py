@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .boundaries import BoundaryModel, build_boundaries, sample_lines
+from .boundaries import BoundaryModel, build_boundaries, build_junctions, junction_lines, sample_lines
 from .srfnode import SrfNode
 from .svg import lines_to_svg
 from .visibility import visible_points
@@ -52,12 +52,14 @@ class LineModel:
 
     srfnode: SrfNode
     boundaries: BoundaryModel
+    junctions: list
     level: object
 
     @classmethod
     def build(cls, scene, level=3, tile_cells: int = 4) -> "LineModel":
         surfaces = scene.surfaces
-        return cls(SrfNode(surfaces, level, tile_cells), build_boundaries(surfaces), level)
+        bm = build_boundaries(surfaces)
+        return cls(SrfNode(surfaces, level, tile_cells), bm, build_junctions(surfaces, bm), level)
 
 
 def default_level(scene, camera, size, cell_px: float = 24.0, lo: int = 1, hi: int = 6) -> np.ndarray:
@@ -126,7 +128,8 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
         res = model.srfnode.silhouettes(cam, size, polish=polish, tol_px=tol_px)
         raw += [("silhouette", pl) for pl in res.polylines]
     if "boundary" in kinds or "crease" in kinds:
-        for ln in sample_lines(surfaces, model.boundaries, cam, size, crease_angle):
+        lines = sample_lines(surfaces, model.boundaries, cam, size, crease_angle)
+        for ln in lines + junction_lines(model.junctions, crease_angle):
             if ln["kind"] in kinds:
                 ln["surface"] = np.full(len(ln["xyz"]), ln["surface"], np.int64)
                 raw.append((ln["kind"], ln))

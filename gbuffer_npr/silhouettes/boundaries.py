@@ -188,3 +188,154 @@ def sample_lines(surfaces, model: BoundaryModel, camera, size, crease_angle: flo
                 xyz, uv = xyz[:-1], uv[:-1]
             out.append(dict(kind=spec.kind, surface=spec.surface, uv=uv, xyz=xyz, closed=closed))
     return out
+
+
+# ---------------------------------------------------------------------------- junctions
+JUNCTION_NEAR = 0.25  # an unshared boundary within this fraction of its length of another surface (sunk in)
+JUNCTION_GRID = 129  # samples per direction on the attached surface
+OTHER_GRID = 97  # samples per direction on each surface it may meet
+
+
+def _components(n, shared):
+    """Connected components of surfaces glued along shared boundaries."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    if not shared:
+        return np.arange(n)
+    e = np.array([(a, b) for a, _, b, _, _ in shared])
+    G = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    return connected_components(G, directed=False)[1]
+
+
+def contour_grid(F: np.ndarray, valid: np.ndarray):
+    """Marching squares on a grid of values F (Nu, Nv): the zero set as polylines of fractional
+    grid coordinates [(points (n, 2), closed)], linear interpolation, ambiguous cells resolved by
+    the sign of the cell mean.  Cells with an invalid corner are skipped."""
+    from .srfnode import _chain
+
+    Nu, Nv = F.shape
+    S = F >= 0
+    c00, c10, c11, c01 = S[:-1, :-1], S[1:, :-1], S[1:, 1:], S[:-1, 1:]
+    ok = valid[:-1, :-1] & valid[1:, :-1] & valid[1:, 1:] & valid[:-1, 1:]
+    ch = np.stack([c00 != c10, c10 != c11, c01 != c11, c00 != c01], -1) & ok[..., None]
+    # edge ids: u-edges (i,j)-(i+1,j): i*Nv + j; v-edges (i,j)-(i,j+1): off + i*(Nv-1) + j
+    off = (Nu - 1) * Nv
+    I, J = np.meshgrid(np.arange(Nu - 1), np.arange(Nv - 1), indexing="ij")
+    ce = np.stack([I * Nv + J, off + (I + 1) * (Nv - 1) + J, I * Nv + J + 1, off + I * (Nv - 1) + J], -1)
+    nch = ch.sum(-1)
+    cells = np.nonzero(nch.ravel() > 0)[0]
+    if cells.size == 0:
+        return []
+    ch2, ce2, nch2 = ch.reshape(-1, 4)[cells], ce.reshape(-1, 4)[cells], nch.ravel()[cells]
+    xe = np.unique(ce2[ch2])
+    isu = xe < off
+    i = np.where(isu, xe // Nv, (xe - off) // (Nv - 1))
+    j = np.where(isu, xe % Nv, (xe - off) % (Nv - 1))
+    fa = F[i, j]
+    fb = np.where(isu, F[np.minimum(i + 1, Nu - 1), j], F[i, np.minimum(j + 1, Nv - 1)])
+    t = np.clip(fa / (fa - fb), 0, 1)
+    pts = np.stack([i + np.where(isu, t, 0), j + np.where(isu, 0, t)], -1).astype(float)
+    xid = np.searchsorted(xe, ce2)
+    two = nch2 == 2
+    e_two = np.argsort(~ch2[two], axis=1, kind="stable")[:, :2]
+    seg = [np.take_along_axis(xid[two], e_two, 1)]
+    amb = nch2 == 4
+    if np.any(amb):
+        ci = cells[amb]
+        ii, jj = ci // (Nv - 1), ci % (Nv - 1)
+        mean = (F[ii, jj] + F[ii + 1, jj] + F[ii + 1, jj + 1] + F[ii, jj + 1]) >= 0
+        join = mean == S[ii, jj]
+        xa = xid[amb]
+        seg += [np.where(join[:, None], xa[:, [0, 1]], xa[:, [3, 0]]), np.where(join[:, None], xa[:, [2, 3]], xa[:, [1, 2]])]
+    seg = np.concatenate(seg)
+    return [(pts[idx], closed) for idx, closed in _chain(len(xe), seg, np.zeros((0, 2), np.int64)) if len(idx) >= 2]
+
+
+def build_junctions(surfaces, model: BoundaryModel):
+    """Junction lines: where a surface attached by an unshared boundary to another (a spout or a
+    handle sunk into a body) meets it, the intersection curve, kept where the two surfaces meet at
+    more than the crease angle.  Found as the zero set, on the attached surface's parameter grid,
+    of the signed distance to the other surfaces (nearest of dense samples, with their normals).
+
+    Returns a list of dicts like `sample_lines` (kind 'boundary', uv on the attached surface) with
+    `cos`, |n_A . n_B| per point (`junction_lines` keeps the runs meeting at an angle).
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(surfaces)
+    comp = _components(n, model.shared)
+    cache = {}
+
+    def samples(k):
+        if k not in cache:
+            s = surfaces[k]
+            (u0, u1), (v0, v1) = s.domain
+            us, vs = np.linspace(u0, u1, OTHER_GRID), np.linspace(v0, v1, OTHER_GRID)
+            P, N = s.points_normals_grid(us, vs)
+            edge = np.zeros((OTHER_GRID, OTHER_GRID), bool)
+            edge[0], edge[-1], edge[:, 0], edge[:, -1] = True, True, True, True
+            cache[k] = (P.reshape(-1, 3), N.reshape(-1, 3), edge.ravel())
+        return cache[k]
+
+    out = []
+    f = np.linspace(0, 1, 33)
+    for spec in model.specs:
+        if spec.kind != "boundary" or spec.partner is not None:
+            continue
+        a = spec.surface
+        sA = surfaces[a]
+        u, v = _side_params(sA, spec.side, f)
+        Xb = sA.evaluate(u, v)
+        L = float(np.linalg.norm(np.diff(Xb, axis=0), axis=1).sum())
+        lo, hi = Xb.min(0) - JUNCTION_NEAR * L, Xb.max(0) + JUNCTION_NEAR * L
+        others = []
+        for k in range(n):
+            if comp[k] == comp[a]:
+                continue
+            blo, bhi = surfaces[k].bounds()
+            if np.all(bhi >= lo) and np.all(blo <= hi):
+                others.append(k)
+        if not others:
+            continue
+        P = np.concatenate([samples(k)[0] for k in others])
+        Nn = np.concatenate([samples(k)[1] for k in others])
+        Ed = np.concatenate([samples(k)[2] for k in others])
+        tree = cKDTree(P, balanced_tree=False, compact_nodes=False)
+        d, _ = tree.query(Xb, distance_upper_bound=JUNCTION_NEAR * L)
+        if not np.median(d) <= JUNCTION_NEAR * L:
+            continue
+        (u0, u1), (v0, v1) = sA.domain
+        us, vs = np.linspace(u0, u1, JUNCTION_GRID), np.linspace(v0, v1, JUNCTION_GRID)
+        PA, NA = sA.points_normals_grid(us, vs)
+        dd, idx = tree.query(PA.reshape(-1, 3), distance_upper_bound=0.5 * L)
+        near = np.isfinite(dd)
+        idx = np.where(near, idx, 0)
+        sd = np.einsum("ij,ij->i", PA.reshape(-1, 3) - P[idx], Nn[idx]).reshape(PA.shape[:2])
+        valid = (~Ed[idx] & near).reshape(PA.shape[:2])
+        for pts, closed in contour_grid(sd, valid):
+            uu = np.interp(pts[:, 0], np.arange(JUNCTION_GRID), us)
+            vv = np.interp(pts[:, 1], np.arange(JUNCTION_GRID), vs)
+            X = sA.evaluate(uu, vv)
+            nA = sA.normals(uu, vv)
+            _, j = tree.query(X)
+            out.append(dict(kind="boundary", surface=a, uv=np.stack([uu, vv], -1), xyz=X, closed=bool(closed),
+                            cos=np.abs(np.sum(nA * Nn[j], -1))))
+    return out
+
+
+def junction_lines(junctions, crease_angle: float):
+    """The runs of the junction curves where the surfaces meet at more than the crease angle."""
+    cos_lim = np.cos(np.radians(crease_angle))
+    out = []
+    for jn in junctions:
+        ok = jn["cos"] < cos_lim
+        if np.all(ok):
+            out.append({k: jn[k] for k in ("kind", "surface", "uv", "xyz", "closed")})
+            continue
+        m = np.concatenate([[False], ok, [False]]).astype(np.int8)
+        for s0, s1 in zip(np.nonzero(np.diff(m) == 1)[0], np.nonzero(np.diff(m) == -1)[0]):
+            if s1 - s0 >= 2:
+                out.append(dict(kind="boundary", surface=jn["surface"], uv=jn["uv"][s0:s1], xyz=jn["xyz"][s0:s1],
+                                closed=False))
+    return out

@@ -1,0 +1,180 @@
+"""`check`: image-space edges against the geometric lines of the same view (REFERENCE.md, end).
+
+Precision: the fraction of edge-pixel centres (c + 0.5, r + 0.5) within `tol` pixels of a visible
+geometric line.  Recall: the fraction of points sampled densely (<= 0.25 px apart) along the
+visible geometric lines that have an edge-pixel centre within `tol`.  F1 = 2PR / (P + R).
+Distances (mean, p95, max) are from each edge-pixel centre to the nearest visible line point
+(the precision side: how far the image edges sit from the geometry).
+
+Per kind (`by_kind`, keyed by geometric line kind), edge pixels are assigned by their EdgeMaps
+mask and matched against the geometric kinds that produce them:
+
+=============  ====================  ===============================
+by_kind key    edge pixels (mask)    matched against lines of kind
+=============  ====================  ===============================
+silhouette     contour               silhouette + boundary
+crease         crease                crease + boundary
+boundary       part                  boundary
+=============  ====================  ===============================
+
+(a boundary can show as a depth jump, a normal jump or a change of part, hence its place in every
+row).  Recall per kind: samples along visible lines of that kind with any edge pixel within tol.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+SAMPLE_GAP_PX = 0.25
+PRECISION_KINDS = {"silhouette": ("contour", ("silhouette", "boundary")),
+                   "crease": ("crease", ("crease", "boundary")),
+                   "boundary": ("part", ("boundary",))}
+
+
+def sample_visible(curves, size, gap: float = SAMPLE_GAP_PX, kinds=None) -> np.ndarray:
+    """Points <= gap px apart along the visible runs of the curves (inside the image), (n, 2)."""
+    W, H = size
+    out = []
+    for c in curves:
+        if kinds is not None and c.kind not in kinds:
+            continue
+        px, vis = np.asarray(c.px, float), np.asarray(c.visible, bool)
+        if c.closed and len(px) > 2:
+            px, vis = np.vstack([px, px[:1]]), np.append(vis, vis[0])
+        if len(px) < 2:
+            continue
+        seg = vis[:-1] & vis[1:]
+        a, b = px[:-1][seg], px[1:][seg]
+        if len(a) == 0:
+            continue
+        L = np.linalg.norm(b - a, axis=1)
+        n = np.maximum(np.ceil(L / gap).astype(np.int64), 1)
+        n = np.where(np.isfinite(L), n, 1)
+        idx = np.repeat(np.arange(len(a)), n)
+        t = (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n)) / np.repeat(n, n)
+        pts = a[idx] + t[:, None] * (b - a)[idx]
+        out.append(np.vstack([pts, b[-1:]]))
+    if not out:
+        return np.zeros((0, 2))
+    P = np.vstack(out)
+    keep = np.all(np.isfinite(P), 1) & (P[:, 0] >= 0) & (P[:, 0] <= W) & (P[:, 1] >= 0) & (P[:, 1] <= H)
+    return P[keep]
+
+
+def _centres(mask) -> np.ndarray:
+    r, c = np.nonzero(mask)
+    return np.stack([c + 0.5, r + 0.5], -1).astype(float)
+
+
+def _score(edge_px: np.ndarray, line_px: np.ndarray, recall_px: np.ndarray, tol: float) -> dict:
+    """Precision of edge_px against line_px, recall of recall_px against edge_px, distances."""
+    res = {"tol_px": float(tol)}
+    if len(edge_px) and len(line_px):
+        d_e, _ = cKDTree(line_px).query(edge_px)
+        res["precision"] = float(np.mean(d_e <= tol))
+        res["mean_px"] = float(d_e.mean())
+        res["p95_px"] = float(np.percentile(d_e, 95))
+        res["max_px"] = float(d_e.max())
+    else:
+        res["precision"] = 1.0 if len(edge_px) == 0 else 0.0
+        res["mean_px"] = res["p95_px"] = res["max_px"] = 0.0 if len(edge_px) == 0 else float("inf")
+    if len(recall_px):
+        if len(edge_px):
+            d_t, _ = cKDTree(edge_px).query(recall_px)
+            res["recall"] = float(np.mean(d_t <= tol))
+        else:
+            res["recall"] = 0.0
+    else:
+        res["recall"] = 1.0
+    p, r = res["precision"], res["recall"]
+    res["f1"] = 2 * p * r / (p + r) if p + r > 0 else 0.0
+    res["n_edge"] = int(len(edge_px))
+    res["n_line"] = int(len(recall_px))
+    return res
+
+
+def score_lines(edges, curves, size, tol: float = 1.5) -> dict:
+    """Precision / recall / F1 of EdgeMaps against geometric Curves (see the module docstring)."""
+    allpts = sample_visible(curves, size)
+    res = _score(_centres(edges.lines), allpts, allpts, tol)
+    by = {}
+    for kind, (mask_name, line_kinds) in PRECISION_KINDS.items():
+        line_pts = sample_visible(curves, size, kinds=line_kinds)
+        own_pts = sample_visible(curves, size, kinds=(kind,))
+        by[kind] = _score(_centres(getattr(edges, mask_name)), line_pts, own_pts, tol)
+        # recall of a kind: against every edge pixel (a line may show in any mask)
+        if len(own_pts):
+            e = _centres(edges.lines)
+            by[kind]["recall"] = float(np.mean(cKDTree(e).query(own_pts)[0] <= tol)) if len(e) else 0.0
+        p, r = by[kind]["precision"], by[kind]["recall"]
+        by[kind]["f1"] = 2 * p * r / (p + r) if p + r > 0 else 0.0
+    res["by_kind"] = by
+    return res
+
+
+def check(scene, camera=None, size=(1024, 1024), tol: float = 1.5, crease_angle: float = 40.0, tol_px: float = 0.5,
+          edges=None, curves=None, ctx=None, level=None) -> dict:
+    """Image edges against geometric lines for one view.
+
+    Parameters
+    ----------
+    scene : Scene
+    camera : Camera, optional
+    size : (W, H)
+    tol : float
+        Match tolerance in pixels (default 1.5).
+    crease_angle : float
+        Degrees, for both the image creases and the geometric lines.
+    tol_px : float
+        Tessellation tolerance of the G-buffer (pixels).
+    edges : EdgeMaps, optional
+        Image edges (default `edges_for_scene` on the GPU).
+    curves : list of Curve, optional
+        Geometric lines (default `geometric_lines` with visibility from the same view's G-buffer).
+    ctx : moderngl.Context, optional
+
+    Returns
+    -------
+    dict
+        {"tol_px", "precision", "recall", "f1", "mean_px", "p95_px", "max_px",
+        "by_kind": {kind: the same keys}} (plus n_edge, n_line counts).
+
+    Examples
+    --------
+    >>> res = check(load_default_scene(), size=(512, 512))   # doctest: +SKIP
+    >>> round(res["f1"], 2)                                   # doctest: +SKIP
+    0.98
+    """
+    size = (int(size[0]), int(size[1]))
+    cam = scene.resolved_camera(size, camera)
+    own = ctx is None and (edges is None or curves is None)
+    if own:
+        from .gl import create_context
+
+        ctx = create_context()
+    try:
+        if edges is None:
+            from .edges import edges_for_scene
+
+            edges = edges_for_scene(scene, cam, size, crease_angle=crease_angle, tol_px=tol_px, ctx=ctx)
+        if curves is None:
+            from .gbuffer import render_gbuffer
+            from .silhouettes import geometric_lines
+
+            gb = render_gbuffer(scene, cam, size, tol_px=tol_px, ctx=ctx)
+            curves = geometric_lines(scene, cam, size, crease_angle=crease_angle, gbuffer=gb, level=level)
+    finally:
+        if own:
+            ctx.release()
+    return score_lines(edges, curves, size, tol)
+
+
+def format_report(result: dict) -> str:
+    """A short human-readable table of a `check` result."""
+    rows = [("all", result)] + list(result.get("by_kind", {}).items())
+    lines = [f"check at {result['tol_px']:g} px",
+             f"{'kind':<11} {'precision':>9} {'recall':>7} {'F1':>6} {'mean px':>8} {'p95 px':>7} {'max px':>7}"]
+    for name, r in rows:
+        lines.append(f"{name:<11} {r['precision']:9.3f} {r['recall']:7.3f} {r['f1']:6.3f} {r['mean_px']:8.2f} "
+                     f"{r['p95_px']:7.2f} {r['max_px']:7.2f}")
+    return "\n".join(lines)
