@@ -108,9 +108,31 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
     p.set_defaults(func=cmd_check)
 
-    p = sub.add_parser("view", help="the real-time preview window", epilog=EPILOG)
+    from .viewer import DEFAULT_VIEW_FILE, KEYS_HELP
+
+    p = sub.add_parser("view", help="the real-time preview window", epilog=KEYS_HELP + "\n" + EPILOG,
+                       formatter_class=argparse.RawDescriptionHelpFormatter,
+                       description="Open a window showing the illustration live (needs a display: "
+                                   "under no X server use xvfb-run -a gbuffer-npr view ...).")
     _common(p, scene_optional=True)
     _style_options(p)
+    p.set_defaults(size=(1024, 768))
+    g = p.add_argument_group("window")
+    g.add_argument("--mode", choices=["object", "viewpoint"],
+                   help="motion mode: move the object (light fixed to the eye) or the viewpoint (light fixed "
+                        "in the scene); default from the light's space")
+    g.add_argument("--frames", type=int, metavar="N", help="scripted run: draw N frames, then exit (0)")
+    g.add_argument("--orbit", type=float, default=0.0, metavar="DEG",
+                   help="scripted run: orbit the eye DEG degrees per frame about the scene's up axis")
+    g.add_argument("--screenshot", metavar="PNG",
+                   help="PNG written by the s key; with --frames the last frame (a {frame:03d} pattern: every frame)")
+    g.add_argument("--keys", help='key presses to run: comma list of KEY or FRAME:KEY, e.g. "l,5:s,shift+b"')
+    g.add_argument("--view-file", default=DEFAULT_VIEW_FILE,
+                   help=f"scene file the v key saves view and style to, r reloads (default {DEFAULT_VIEW_FILE})")
+    g.add_argument("--overlay", action="store_true", help="start with the geometric Srf-Node lines overlaid")
+    g.add_argument("--no-panel", action="store_true", help="start with the imgui panel hidden (p shows it)")
+    g.add_argument("--no-vsync", action="store_true", help="do not wait for the display's refresh")
+    g.add_argument("--stats", metavar="JSON", help="write per-frame times and mesh size to this file on exit")
     p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("bench", help="speed-against-error benchmarks", epilog=EPILOG)

@@ -1,0 +1,1009 @@
+"""The real-time preview window (`gbuffer-npr view`): turn the model and the illustration follows.
+
+Gooch 1998 ch. 4.3 and 6: two motion modes.  *Move the object*: the light stays fixed relative to
+the eye, so a surface sweeps from cool to warm as it turns (a trackball).  *Move the viewpoint*:
+the light stays fixed in the scene, as a designer walking round a car hood sees it (a turntable
+about the scene's up axis).  Moving the object by R with the light in view space gives the same
+picture as moving the eye by R^-1 about the target, so both modes are camera motions here; they
+differ in the light's frame, in the sense of the drag and in trackball against turntable.
+
+The window draws with the very passes of offscreen rendering (`gbuffer_npr.render.Renderer`:
+G-buffer, GPU edges, GPU composite) into the window's framebuffer; the window itself is
+`gbuffer_npr.platforms.Window`.  Per frame only the vertex positions relative to the eye are
+re-uploaded (float64 on the CPU first, the renderer's precision rule).
+
+Tessellation follows the view without stalls (`TessellationCache`): one mesh with a world-space
+tolerance (the pixel tolerance at the nearest point of the scene's bounding sphere, so it holds
+for every orbit at that distance) is reused frame after frame and re-tessellated on a worker thread
+only when the needed tolerance drifts by a factor (1.5: zooming 1.5x in or out); the old mesh is
+drawn until the new one is ready.  Line widths are in pixels of the image height, the same every
+frame, so lines do not breathe during a slow orbit.
+
+The geometric Srf-Node overlay reads the window's own G-buffer for visibility and runs
+`gbuffer_npr.silhouettes.geometric_lines` on a worker thread once the view rests; lines of an older
+view are never drawn.
+"""
+from __future__ import annotations
+
+import os
+import time
+from concurrent.futures import Future, ThreadPoolExecutor
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from .camera import Camera
+from .errors import GLError, InputError, ResourceError
+from .scene import Light, Material, Part, Scene, Style
+
+#: shading choices of the panel and the `c` key: Style.shading values, plus 'metal' (every part
+#: drawn with the metal material, Gooch 1998 sec. 4.2.3, under Gooch tone)
+SHADINGS = ("gooch", "metal", "two-light", "phong", "diffuse", "none")
+SHADING_LABELS = ("Gooch tone", "metal", "two-light (OpenGL 5.2)", "Phong", "diffuse", "lines only")
+LINE_WEIGHTS = ("two", "one", "depth")
+LINE_KINDS = ("contour", "crease", "part")
+BACKGROUNDS = ((1.0, 1.0, 1.0), (0.85, 0.85, 0.85), (0.15, 0.15, 0.15))
+RETESS_FACTOR = 1.5  # re-tessellate when the needed tolerance changes by this factor
+ORBIT_DEG_PER_PX = 0.4
+KEY_ORBIT_DEG = 5.0
+ZOOM_STEP = 0.9  # per wheel notch
+GOOCH_STEP = 0.05
+DEFAULT_VIEW_FILE = "gbuffer-npr-view.json"
+
+#: the key and mouse bindings, as printed by `gbuffer-npr view --help` and in the README
+KEYS_HELP = """\
+mouse:
+  left drag                 orbit (object mode: trackball, turns the model; viewpoint mode:
+                            turntable about the scene's up axis, moves the eye)
+  right drag, shift+left    pan
+  wheel                     zoom
+  middle drag, ctrl+left    move the light (the point under the cursor on a sphere)
+keys:
+  m          motion mode: move object (light fixed to the eye) / move viewpoint (light fixed in the scene)
+  l          all lines on/off        1 2 3   contour / crease / part lines on/off
+  w          line weights: two (heavy outer, thin interior) / one / depth (taper)
+  [ ]        line width -/+ 0.5 px   , .     crease angle -/+ 5 degrees
+  c          shading: Gooch / metal / two-light / Phong / diffuse / lines only
+  h          highlights on/off       k       background: white / grey / dark
+  b y a e    Gooch b, y, alpha, beta -0.05 (shift: +0.05)
+  o          overlay the geometric Srf-Node lines: silhouettes red, boundaries green, creases blue
+  arrows     orbit 5 degrees         = -     zoom in / out     0, home   back to the start view
+  p, f1      panel on/off
+  s          screenshot PNG (--screenshot path, else gbuffer-npr-view-NNN.png)
+  v          save view and style to --view-file (reproduce it: gbuffer-npr render FILE)
+  r          reload view and style from --view-file
+  q, escape  quit
+--keys runs key presses: comma list of KEY or FRAME:KEY, with shift+ for shift (e.g. "l,5:s,shift+b").
+"""
+
+
+# ---------------------------------------------------------------------------- camera motion
+def _rotate(v, axis, angle_rad) -> np.ndarray:
+    """Rotate vector(s) v about the unit `axis` by `angle_rad` (Rodrigues)."""
+    v = np.asarray(v, float)
+    k = np.asarray(axis, float)
+    k = k / np.linalg.norm(k)
+    c, s = np.cos(angle_rad), np.sin(angle_rad)
+    return v * c + np.cross(k, v) * s + k * np.dot(v, k) * (1 - c)
+
+
+def _free(cam: Camera, **kw) -> Camera:
+    """The camera with near/far cleared (refitted every frame) and `kw` replaced."""
+    return replace(cam, near=None, far=None, **kw)
+
+
+def turntable(cam: Camera, yaw_deg: float, pitch_deg: float = 0.0, up=(0.0, 0.0, 1.0)) -> Camera:
+    """Move the eye about the target: `yaw_deg` about the scene's `up` axis (positive: the eye
+    moves to its right), `pitch_deg` about the view's right axis (positive: the eye moves down),
+    the elevation kept within 1 degree of the poles; the camera's up becomes `up`."""
+    up = np.asarray(up, float) / np.linalg.norm(up)
+    t = np.asarray(cam.target)
+    e = _rotate(np.asarray(cam.eye) - t, up, np.radians(yaw_deg))
+    if pitch_deg:
+        s = np.cross(-e, up)
+        if np.linalg.norm(s) > 1e-12:
+            elev = np.degrees(np.arcsin(np.clip(np.dot(e, up) / np.linalg.norm(e), -1, 1)))
+            new = np.clip(elev - pitch_deg, -89.0, 89.0)
+            e = _rotate(e, s, np.radians(elev - new))
+    return _free(cam, eye=tuple(t + e), up=tuple(up))
+
+
+def trackball(cam: Camera, dx_deg: float, dy_deg: float) -> Camera:
+    """Turn the model under the cursor: a drag of (dx, dy) degrees rotates the object about the
+    view's up axis (dx, right: its front moves right) and right axis (dy, down: its front moves
+    down).  Done as the inverse rotation of the eye and the camera's up about the target."""
+    R = cam.rotation
+    s, u = R[0], R[1]
+    t = np.asarray(cam.target)
+    e = np.asarray(cam.eye) - t
+    upv = u.copy()
+    e, upv = _rotate(e, u, -np.radians(dx_deg)), _rotate(upv, u, -np.radians(dx_deg))
+    e, upv = _rotate(e, s, -np.radians(dy_deg)), _rotate(upv, s, -np.radians(dy_deg))
+    return _free(cam, eye=tuple(t + e), up=tuple(upv))
+
+
+def zoom(cam: Camera, factor: float) -> Camera:
+    """Scale the eye's distance to the target (perspective) or the ortho height by `factor`."""
+    if cam.is_ortho:
+        return _free(cam, ortho_height=float(cam.ortho_height * factor))
+    t = np.asarray(cam.target)
+    return _free(cam, eye=tuple(t + (np.asarray(cam.eye) - t) * factor))
+
+
+def pan(cam: Camera, dx_px: float, dy_px: float, height: int) -> Camera:
+    """Slide eye and target so the point at the target's depth follows the cursor."""
+    d = float(np.linalg.norm(np.asarray(cam.eye) - np.asarray(cam.target)))
+    w = float(cam.pixel_size_at(d, height))
+    R = cam.rotation
+    shift = (-dx_px * R[0] + dy_px * R[1]) * w
+    return _free(cam, eye=tuple(np.asarray(cam.eye) + shift), target=tuple(np.asarray(cam.target) + shift))
+
+
+def light_from_screen(x: float, y: float, size) -> np.ndarray:
+    """Unit view-space direction toward the light for a cursor at (x, y) (window coordinates,
+    row 0 at the top): the point under the cursor on a sphere filling the window's shorter side;
+    outside it, on the rim (perpendicular to the gaze, where Gooch places the light)."""
+    W, H = size
+    r = 0.5 * min(W, H)
+    p = np.array([(x - 0.5 * W) / r, (0.5 * H - y) / r])
+    n2 = float(p @ p)
+    if n2 >= 1.0:
+        return np.array([*(p / np.sqrt(n2)), 0.0])
+    return np.array([p[0], p[1], np.sqrt(1.0 - n2)])
+
+
+def light_in_space(light: Light, space: str, camera: Camera) -> Light:
+    """The same light (as seen from `camera`) expressed in 'view' or 'world' space."""
+    if light.space == space:
+        return light
+    d = np.asarray(light.direction)
+    R = camera.rotation
+    d = R @ d if space == "view" else R.T @ d  # world -> view, or view -> world
+    return Light(direction=tuple(d), space=space)
+
+
+# ---------------------------------------------------------------------------- tessellation
+def needed_tolerance(scene: Scene, camera: Camera, size, tol_px: float) -> float:
+    """World tolerance that is at most `tol_px` pixels anywhere on the scene in this view: the
+    pixel size at the nearest point of the bounding sphere (never nearer than 2% of its radius)."""
+    lo, hi = scene.bounds()
+    c = 0.5 * (lo + hi)
+    r = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
+    H = int(size[1])
+    if camera.is_ortho:
+        return float(tol_px * camera.ortho_height / H)
+    d = max(float(np.linalg.norm(np.asarray(camera.eye) - c)) - r, 0.02 * r)
+    return float(tol_px * camera.pixel_size_at(d, H))
+
+
+@dataclass
+class TessellationCache:
+    """One reusable mesh for a scene, re-tessellated on a worker thread when the view needs it.
+
+    `update(camera, size)` returns True when a new mesh became current.  The first mesh is made
+    synchronously; later ones in the background while the old mesh keeps being drawn.
+    """
+
+    scene: Scene
+    tol_px: float = 0.5
+    factor: float = RETESS_FACTOR
+    entry: object = None  # gbuffer_npr.render._MeshEntry
+    tol_world: float | None = None
+    count: int = 0
+    last_ms: float = 0.0
+    error: str = ""
+    _future: Future | None = None
+    _future_tol: float | None = None
+    _failed_tol: float | None = None
+    _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "gbuffer-npr-tessellate"))
+
+    def _make(self, tol_world: float):
+        from .render import _MeshEntry
+        from .shading import metal_axes
+        from .tessellate import tessellate
+
+        t0 = time.perf_counter()
+        mesh = tessellate(self.scene, None, (1, 1), tol_world=tol_world, cull=False)
+        entry = _MeshEntry(mesh, None, None, metal_axes(mesh), (0.0, 1.0))
+        return entry, tol_world, (time.perf_counter() - t0) * 1e3
+
+    def _take(self, result) -> None:
+        self.entry, self.tol_world, self.last_ms = result
+        self.count += 1
+
+    @property
+    def pending(self) -> bool:
+        return self._future is not None
+
+    def update(self, camera: Camera, size, block: bool = False) -> bool:
+        """Swap in a finished mesh, start one if the view's tolerance moved by `factor`."""
+        changed = False
+        if self._future is not None and (block or self._future.done()):
+            try:
+                self._take(self._future.result())
+                changed = True
+                self.error = ""
+            except ResourceError as e:
+                self._failed_tol, self.error = self._future_tol, str(e)
+            self._future = None
+        need = needed_tolerance(self.scene, camera, size, self.tol_px)
+        if self.entry is None:
+            self._take(self._make(need))  # the first frame has nothing else to show
+            return True
+        ratio = self.tol_world / need
+        failed = self._failed_tol is not None and max(self._failed_tol / need, need / self._failed_tol) < self.factor
+        if self._future is None and not failed and not (1 / self.factor < ratio < self.factor):
+            self._future, self._future_tol = self._pool.submit(self._make, need), need
+            if block:
+                return self.update(camera, size, block=True) or changed
+        return changed
+
+    def close(self) -> None:
+        self._pool.shutdown(wait=False, cancel_futures=True)
+
+
+# ---------------------------------------------------------------------------- scene files
+def _surface_doc(s) -> dict:
+    d = {"degree_u": int(s.degree_u), "degree_v": int(s.degree_v), "knots_u": np.asarray(s.knots_u).tolist(),
+         "knots_v": np.asarray(s.knots_v).tolist(), "control_points": np.asarray(s.control_points).tolist()}
+    w = np.asarray(s.weights)
+    if not np.all(w == 1.0):
+        d["weights"] = w.tolist()
+    return d
+
+
+def style_doc(style: Style) -> dict:
+    """A Style as the scene file's "style" object (every field, so `render` needs no defaults)."""
+    out = {}
+    for k in sorted(Style.keys()):
+        v = getattr(style, k)
+        out[k] = list(v) if isinstance(v, tuple) else v
+    return out
+
+
+def scene_document(scene: Scene, camera: Camera, light: Light, style: Style, background) -> dict:
+    """A complete scene file (CONTRACT section 1 plus "style") that `render` turns into this view."""
+    cam = {"projection": camera.projection, "eye": list(camera.eye), "target": list(camera.target),
+           "up": list(camera.up)}
+    if camera.is_ortho:
+        cam["ortho_height"] = float(camera.ortho_height)
+    else:
+        cam["fov_y_deg"] = float(camera.fov_y_deg)
+    if camera.near is not None and camera.far is not None:
+        cam["near"], cam["far"] = float(camera.near), float(camera.far)
+    parts = [{"name": p.name, "material": {"type": p.material.type, "color": list(p.material.color)},
+              "surfaces": [_surface_doc(s) for s in p.surfaces]} for p in scene.parts]
+    return {"format": "gbuffer-npr-scene", "version": 1, "camera": cam,
+            "light": {"direction": list(light.direction), "space": light.space},
+            "background": [float(x) for x in background], "style": style_doc(style), "parts": parts}
+
+
+# ---------------------------------------------------------------------------- scripted keys
+@dataclass(frozen=True)
+class KeyPress:
+    frame: int
+    name: str
+    shift: bool = False
+
+
+def parse_keys(text: str | None) -> list:
+    """`--keys` text ("l,5:s,shift+b") as KeyPress list; a bare KEY acts before frame 0.
+
+    Raises
+    ------
+    InputError
+        An unknown key name or a bad frame number (one line naming the token).
+    """
+    from .platforms.window import KEY_NAMES
+
+    out = []
+    for tok in (text or "").split(","):
+        tok = tok.strip()
+        if not tok:
+            continue
+        frame = 0
+        if ":" in tok[1:]:
+            f, tok = tok.split(":", 1)
+            try:
+                frame = int(f)
+            except ValueError:
+                raise InputError(f"--keys: bad frame number {f!r} (use FRAME:KEY, e.g. 5:s)") from None
+            if frame < 0:
+                raise InputError(f"--keys: frame numbers start at 0, got {frame}")
+        shift = tok.lower().startswith("shift+")
+        name = tok[6:] if shift else tok
+        if len(name) == 1 and name.isupper():
+            shift, name = True, name.lower()
+        name = name.lower() if len(name) > 1 else name
+        if name not in KEY_NAMES:
+            raise InputError(f"--keys: unknown key {tok!r} (letters, digits, punctuation, escape, home, "
+                             f"left/right/up/down, f1..f12; shift+KEY)")
+        out.append(KeyPress(frame, name, shift))
+    return out
+
+
+# ---------------------------------------------------------------------------- the viewer
+@dataclass
+class ViewState:
+    """What the user changes: view, motion mode, light, style, overlays."""
+
+    camera: Camera
+    mode: str  # 'object' | 'viewpoint'
+    light: Light
+    style: Style
+    shading: str  # one of SHADINGS
+    background: tuple
+    overlay: bool = False
+    panel: bool = True
+    saved_lines: tuple = LINE_KINDS
+
+
+class LineOverlay:
+    """Visible geometric lines drawn as GL lines over the illustration (pixel coordinates)."""
+
+    def __init__(self, ctx):
+        from .gl import load_program
+
+        self.ctx = ctx
+        self.prog = load_program(ctx, "overlay_lines.vert", "overlay_lines.frag")
+        self.vbo = None
+        self.vao = None
+        self.n = 0
+
+    def set_curves(self, curves) -> None:
+        kind_id = {"silhouette": 0.0, "boundary": 1.0, "crease": 2.0}
+        segs = []
+        for c in curves:  # one entry per curve (not per point): segments between visible points
+            px, vis = np.asarray(c.px, np.float64), np.asarray(c.visible, bool)
+            if c.closed and len(px) > 2:
+                px, vis = np.vstack([px, px[:1]]), np.concatenate([vis, vis[:1]])
+            keep = vis[:-1] & vis[1:] & np.all(np.isfinite(px[:-1]), 1) & np.all(np.isfinite(px[1:]), 1)
+            if keep.any():
+                a, b = px[:-1][keep], px[1:][keep]
+                k = np.full((len(a), 1), kind_id.get(c.kind, 0.0))
+                segs.append(np.stack([np.hstack([a, k]), np.hstack([b, k])], 1).reshape(-1, 3))
+        data = np.concatenate(segs).astype(np.float32) if segs else np.zeros((0, 3), np.float32)
+        self.release_buffers()
+        self.n = len(data)
+        if self.n:
+            self.vbo = self.ctx.buffer(data.tobytes())
+            self.vao = self.ctx.vertex_array(self.prog, [(self.vbo, "2f 1f", "in_px", "in_kind")])
+
+    def draw(self, size) -> None:
+        if self.n:
+            import moderngl
+
+            self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND)
+            self.prog["u_size"].value = (float(size[0]), float(size[1]))
+            self.vao.render(moderngl.LINES, vertices=self.n)
+
+    def release_buffers(self) -> None:
+        for o in (self.vao, self.vbo):
+            if o is not None:
+                o.release()
+        self.vao = self.vbo = None
+        self.n = 0
+
+    def release(self) -> None:
+        self.release_buffers()
+        self.prog.release()
+
+
+class Viewer:
+    """The preview: a Window, the shared Renderer, camera control, keys, the imgui panel.
+
+    Parameters
+    ----------
+    scene : Scene
+        Its light, background and style are the starting state.
+    camera : Camera
+        The starting view (near/far are refitted every frame).
+    size : (W, H)
+        Window size.
+    mode : {'object', 'viewpoint'}, optional
+        Motion mode; default from the scene's light space ('view' -> object, 'world' -> viewpoint).
+    tol_px : float
+        Tessellation error bound in pixels.
+    view_file : str
+        Where `v` saves and `r` reloads the view and style.
+    screenshot : str, optional
+        Where `s` writes (else numbered files gbuffer-npr-view-NNN.png).
+    vsync, visible, panel : bool
+    """
+
+    def __init__(self, scene: Scene, camera: Camera, size=(1024, 768), mode: str | None = None, tol_px: float = 0.5,
+                 view_file: str = DEFAULT_VIEW_FILE, screenshot: str | None = None, vsync: bool = True,
+                 visible: bool = True, panel: bool = True, overlay: bool = False):
+        from .platforms import Window
+        from .render import Renderer
+
+        self.scene = scene
+        self.up = tuple(scene.up)
+        mode = mode or ("object" if scene.light.space == "view" else "viewpoint")
+        if mode not in ("object", "viewpoint"):
+            raise InputError(f"--mode must be 'object' or 'viewpoint', got {mode!r}")
+        cam = _free(camera)
+        light = light_in_space(scene.light, "view" if mode == "object" else "world", scene.resolved_camera(size, cam))
+        self.state = ViewState(camera=cam, mode=mode, light=light, style=scene.style,
+                               shading=scene.style.shading, background=tuple(scene.background),
+                               overlay=overlay, panel=panel)
+        self.home = cam
+        self.view_file = view_file
+        self.screenshot_path = screenshot
+        self.messages: list = []  # (time, text) shown in the panel
+        self.frame_ms: list = []
+        self.frame_index = 0
+        self._shot_counter = 0
+        self._drag = None
+        self._dirty = 3
+        self._draw_scene = None
+        self._last_t = None
+
+        self.window = Window(size, title=f"gbuffer-npr view: {os.path.basename(scene.source) or 'teapot'}",
+                             vsync=vsync, visible=visible)
+        self.ctx = self.window.ctx
+        try:
+            self.renderer = Renderer(self.ctx)
+            self.tess = TessellationCache(scene, tol_px)
+            self.lines = LineOverlay(self.ctx)
+            self._overlay_pool = ThreadPoolExecutor(1, "gbuffer-npr-overlay")
+            self._overlay_future = None
+            self._overlay_key = None  # (camera, size) of the lines in self.lines
+            self._line_model = None
+            self.gui = _Panel(self) if panel is not None else None
+        except Exception:
+            self.window.destroy()
+            raise
+        h = self.window.handlers
+        h.key, h.mouse_press, h.mouse_release = self._on_key, self._on_press, self._on_release
+        h.mouse_move, h.scroll, h.resize = self._on_move, self._on_scroll, self._on_resize
+        if self.gui is not None and self.gui.renderer is not None:
+            h.raw.append(self.gui.renderer)
+
+    # ------------------------------------------------------------------ state helpers
+    @property
+    def size(self) -> tuple:
+        return self.window.buffer_size
+
+    def current_camera(self) -> Camera:
+        """The camera of this frame, near/far fitted to the scene."""
+        return self.scene.resolved_camera(self.size, self.state.camera)
+
+    def draw_style(self) -> Style:
+        st = self.state
+        return replace(st.style, shading="gooch" if st.shading == "metal" else st.shading)
+
+    def draw_scene(self) -> Scene:
+        """The scene as drawn: with 'metal' shading every part gets the metal material."""
+        st = self.state
+        key = (st.shading == "metal", st.light, st.background)
+        if self._draw_scene is None or self._draw_scene[0] != key:
+            parts = self.scene.parts
+            if st.shading == "metal":
+                parts = [Part(p.name, p.surfaces, Material("metal", p.material.color)) for p in parts]
+            sc = Scene(parts=parts, camera=None, light=st.light, background=st.background,
+                       style=self.draw_style(), source=self.scene.source, up=self.scene.up)
+            self._draw_scene = (key, sc)
+        self._draw_scene[1].style = self.draw_style()
+        return self._draw_scene[1]
+
+    def say(self, text: str) -> None:
+        self.messages = (self.messages + [(time.monotonic(), text)])[-4:]
+        print(f"gbuffer-npr view: {text}", flush=True)
+
+    def set_style(self, **kw) -> None:
+        try:
+            self.state.style = replace(self.state.style, **kw)
+        except InputError:
+            pass  # a slider pushed past a limit keeps the last valid style
+        self._dirty = 3
+
+    def set_mode(self, mode: str) -> None:
+        st = self.state
+        if mode == st.mode:
+            return
+        st.light = light_in_space(st.light, "view" if mode == "object" else "world", self.current_camera())
+        st.mode = mode
+        self.say(f"motion mode: {'move object (light fixed to the eye)' if mode == 'object' else 'move viewpoint (light fixed in the scene)'}")
+
+    def set_light_view(self, d_view) -> None:
+        """Point the light along the view-space direction d_view (kept in the mode's space)."""
+        light = Light(direction=tuple(d_view), space="view")
+        self.state.light = light_in_space(light, "view" if self.state.mode == "object" else "world",
+                                          self.current_camera())
+        self._dirty = 3
+
+    def document(self) -> dict:
+        """This view and style as a scene file `render` reproduces."""
+        st = self.state
+        sc = self.draw_scene()
+        return scene_document(sc, self.current_camera(), st.light, self.draw_style(), st.background)
+
+    def save_view(self, path: str | None = None) -> str:
+        from .io import write_json
+
+        path = path or self.view_file
+        write_json(path, self.document())
+        self.say(f"saved view and style to {path} (gbuffer-npr render {path} --size {self.size[0]}x{self.size[1]})")
+        return path
+
+    def load_view(self, path: str | None = None) -> None:
+        """Camera, light, background and style from a scene file (the geometry stays)."""
+        from .loaders import load_scene
+
+        path = path or self.view_file
+        try:
+            sc = load_scene(path)
+        except (InputError, OSError) as e:
+            self.say(f"could not load {path}: {' '.join(str(e).split())}")
+            return
+        st = self.state
+        if sc.camera is not None:
+            st.camera = _free(sc.camera)
+        st.mode = "object" if sc.light.space == "view" else "viewpoint"
+        st.light, st.background, st.style = sc.light, tuple(sc.background), sc.style
+        st.shading = "metal" if (sc.style.shading == "gooch" and all(p.material.type == "metal" for p in sc.parts)
+                                 and not all(p.material.type == "metal" for p in self.scene.parts)) else sc.style.shading
+        self._dirty = 3
+        self.say(f"loaded view and style from {path}")
+
+    def screenshot(self, path: str | None = None) -> None:
+        """Write the next frame (illustration and overlay, not the panel) as a PNG."""
+        if path is None:
+            path = self.screenshot_path
+        if path is None:
+            self._shot_counter += 1
+            path = f"gbuffer-npr-view-{self._shot_counter:03d}.png"
+        self._pending_shot = path
+        self._dirty = 3
+
+    # ------------------------------------------------------------------ input
+    def _gui_wants(self, what: str) -> bool:
+        return self.gui is not None and self.state.panel and self.gui.wants(what)
+
+    def _on_key(self, name, pressed, mods, scripted: bool = False) -> None:
+        self._dirty = 3
+        if not pressed or (not scripted and self._gui_wants("keyboard")):
+            return
+        self.key(name, bool(mods.shift))
+
+    def key(self, name: str, shift: bool = False) -> None:
+        """Apply one key press (the bindings of KEYS_HELP)."""
+        st = self.state
+        sty = st.style
+        self._dirty = 3
+        sign = 1.0 if shift else -1.0
+        if name in ("q", "escape"):
+            self.window.close()
+        elif name == "m":
+            self.set_mode("viewpoint" if st.mode == "object" else "object")
+        elif name == "l":
+            if sty.lines:
+                st.saved_lines = sty.lines
+                self.set_style(lines=())
+            else:
+                self.set_style(lines=st.saved_lines or LINE_KINDS)
+            self.say("lines " + (", ".join(st.style.lines) or "off"))
+        elif name in ("1", "2", "3"):
+            k = LINE_KINDS[int(name) - 1]
+            lines = tuple(x for x in LINE_KINDS if (x in sty.lines) != (x == k))
+            self.set_style(lines=lines)
+        elif name == "w":
+            self.set_style(line_weights=LINE_WEIGHTS[(LINE_WEIGHTS.index(sty.line_weights) + 1) % 3])
+            self.say(f"line weights: {st.style.line_weights}")
+        elif name in ("[", "]"):
+            px = sty.line_width * self.size[1] + (0.5 if name == "]" else -0.5)
+            self.set_style(line_width=max(px, 0.5) / self.size[1])
+        elif name in (",", "."):
+            a = sty.crease_angle_deg + (5.0 if name == "." else -5.0)
+            self.set_style(crease_angle_deg=float(np.clip(a, 5.0, 175.0)))
+        elif name == "c":
+            st.shading = SHADINGS[(SHADINGS.index(st.shading) + 1) % len(SHADINGS)]
+            self.say(f"shading: {SHADING_LABELS[SHADINGS.index(st.shading)]}")
+        elif name == "h":
+            self.set_style(highlights=not sty.highlights)
+        elif name == "k":
+            bg = tuple(st.background)
+            i = BACKGROUNDS.index(bg) if bg in BACKGROUNDS else -1
+            st.background = BACKGROUNDS[(i + 1) % len(BACKGROUNDS)]
+        elif name in ("b", "y", "a", "e"):
+            f = {"b": "gooch_b", "y": "gooch_y", "a": "gooch_alpha", "e": "gooch_beta"}[name]
+            self.set_style(**{f: float(np.clip(getattr(sty, f) + sign * GOOCH_STEP, 0.0, 1.0))})
+        elif name == "o":
+            st.overlay = not st.overlay
+            self._overlay_key = None
+        elif name in ("left", "right"):
+            self._orbit_drag((1 if name == "right" else -1) * KEY_ORBIT_DEG / ORBIT_DEG_PER_PX, 0)
+        elif name in ("up", "down"):
+            self._orbit_drag(0, (1 if name == "down" else -1) * KEY_ORBIT_DEG / ORBIT_DEG_PER_PX)
+        elif name in ("=", "-"):
+            st.camera = zoom(st.camera, ZOOM_STEP if name == "=" else 1 / ZOOM_STEP)
+        elif name in ("0", "home"):
+            st.camera = self.home
+        elif name in ("p", "f1"):
+            st.panel = not st.panel
+        elif name == "s":
+            self.screenshot()
+        elif name == "v":
+            self.save_view()
+        elif name == "r":
+            self.load_view()
+
+    def _orbit_drag(self, dx_px, dy_px) -> None:
+        st = self.state
+        k = ORBIT_DEG_PER_PX
+        if st.mode == "object":
+            st.camera = trackball(st.camera, dx_px * k, dy_px * k)
+        else:
+            st.camera = turntable(st.camera, -dx_px * k, -dy_px * k, self.up)
+
+    def _on_press(self, x, y, button, mods) -> None:
+        self._dirty = 3
+        if self._gui_wants("mouse"):
+            return
+        if button == 3 or (button == 1 and mods.ctrl):
+            self._drag = "light"
+            self._light_at(x, y)
+        elif button == 2 or (button == 1 and mods.shift):
+            self._drag = "pan"
+        elif button == 1:
+            self._drag = "orbit"
+
+    def _on_release(self, x, y, button, mods) -> None:
+        self._dirty = 3
+        self._drag = None
+
+    def _light_at(self, x, y) -> None:
+        self.set_light_view(light_from_screen(x, y, self.window.size))
+
+    def _on_move(self, x, y, dx, dy, buttons) -> None:
+        self._dirty = 3
+        r = self.window.pixel_ratio
+        if self._drag == "orbit":
+            self._orbit_drag(dx, dy)
+        elif self._drag == "pan":
+            self.state.camera = pan(self.state.camera, dx * r, dy * r, self.size[1])
+        elif self._drag == "light":
+            self._light_at(x, y)
+
+    def _on_scroll(self, dx, dy) -> None:
+        self._dirty = 3
+        if not self._gui_wants("mouse") and dy:
+            self.state.camera = zoom(self.state.camera, ZOOM_STEP ** float(dy))
+
+    def _on_resize(self, w, h) -> None:
+        self._dirty = 3
+
+    # ------------------------------------------------------------------ overlay
+    def _update_overlay(self, cam: Camera, size, block: bool) -> bool:
+        """Start / collect the geometric lines for this view once it rests; True if new lines."""
+        st = self.state
+        if not st.overlay:
+            if self.lines.n:
+                self.lines.release_buffers()
+            return False
+        try:
+            from .silhouettes import LineModel, default_level, geometric_lines
+        except ImportError as e:
+            st.overlay = False
+            self.say(f"geometric lines unavailable ({e})")
+            return False
+        key = (cam, tuple(size), st.style.crease_angle_deg)
+        changed = False
+        f = self._overlay_future
+        if f is not None and (block or f.done()):
+            self._overlay_future = None
+            try:
+                fkey, curves = f.result()
+            except Exception as e:  # shown, never fatal for the window
+                self.say(f"geometric lines failed: {' '.join(str(e).split())}")
+                fkey, curves = None, None
+            if fkey == key and curves is not None:
+                self.lines.set_curves(curves)
+                self._overlay_key = fkey
+                changed = True
+        if self._overlay_key != key and self.lines.n:
+            self.lines.release_buffers()  # never show an older view's lines
+        resting = block or not self._drag
+        if self._overlay_key != key and self._overlay_future is None and resting:
+            gb = self.renderer.read_gbuffer()  # this frame's G-buffer: visibility for free
+            level = default_level(self.scene, cam, size) if self._line_model is None else None
+
+            def job(scene=self.scene, cam=cam, size=tuple(size), gb=gb, key=key):
+                if self._line_model is None:  # view-independent: built once, on this worker
+                    self._line_model = LineModel.build(scene, level)
+                return key, geometric_lines(scene, cam, size, crease_angle=key[2], gbuffer=gb,
+                                            model=self._line_model)
+
+            self._overlay_future = self._overlay_pool.submit(job)
+            if block:
+                return self._update_overlay(cam, size, block=True) or changed
+        return changed
+
+    # ------------------------------------------------------------------ frames
+    def frame(self, shot: str | None = None, settle: bool = False) -> None:
+        """Draw one frame into the window and show it.
+
+        With `settle` the pending tessellation and overlay are waited for first (scripted runs
+        and screenshots: the picture is that of the final state, not of a frame in between).
+        """
+        t0 = time.perf_counter()
+        size = self.size
+        if size[0] < 1 or size[1] < 1:  # minimised
+            self.window.swap()
+            return
+        cam = self.current_camera()
+        if self.tess.update(cam, size, block=settle) and self.tess.error:
+            self.say(self.tess.error)
+        r = self.renderer
+        scene = self.draw_scene()
+        style = scene.style
+        r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam, tuple(size)
+        r.draw_gbuffer(cam, size)
+        r.draw_edges(style.crease_angle_deg)
+        screen = self.ctx.screen
+        r.draw_composite(style, self.state.light, self.state.background, framebuffer=screen)
+        if self.state.overlay:
+            self._update_overlay(cam, size, block=settle)
+            screen.use()
+            self.ctx.viewport = (0, 0, *size)
+            self.lines.draw(size)
+        elif self.lines.n:
+            self.lines.release_buffers()
+        shot = shot or getattr(self, "_pending_shot", None)
+        if shot:
+            self._pending_shot = None
+            self._write_screen(shot, size)
+        if self.gui is not None:
+            screen.use()
+            self.ctx.viewport = (0, 0, *size)
+            self.gui.draw(cam, size)
+        self.window.swap()
+        t1 = time.perf_counter()
+        dt = (t1 - self._last_t) if self._last_t is not None else (t1 - t0)
+        self._last_t = t1
+        self.frame_ms = (self.frame_ms + [dt * 1e3])[-600:]
+        self.frame_index += 1
+
+    def _write_screen(self, path: str, size) -> None:
+        from .io import write_png
+
+        W, H = size
+        raw = self.ctx.screen.read(viewport=(0, 0, W, H), components=3, alignment=1)
+        img = np.frombuffer(raw, np.uint8).reshape(H, W, 3)[::-1]
+        write_png(path, np.ascontiguousarray(img))
+        self.say(f"wrote {path} ({W}x{H})")
+
+    def settle(self) -> None:
+        """Wait for background work (tessellation, overlay) so the next frame is final."""
+        self.tess.update(self.current_camera(), self.size, block=True)
+
+    def run(self, frames: int | None = None, orbit_deg: float = 0.0, keys=(), screenshot: str | None = None,
+            stats: str | None = None) -> int:
+        """The main loop: interactive until the window closes, or `frames` scripted frames.
+
+        Scripted: frame i shows the start view orbited by i * `orbit_deg` about the scene's up
+        axis (the eye moves; in object mode the light goes with it); `keys` act at their frames;
+        the last frame waits for background work and is written to `screenshot` (a path with
+        "{frame}" in it, e.g. out_{frame:03d}.png, writes every frame).  Returns 0.
+        """
+        by_frame: dict = {}
+        for kp in keys:
+            by_frame.setdefault(kp.frame, []).append(kp)
+        per_frame = screenshot is not None and "{frame" in screenshot
+        i = 0
+        self._last_t = None
+        while not self.window.should_close:
+            if frames is not None and i >= frames:
+                break
+            if frames is None and not self._dirty and not self.tess.pending and self._overlay_future is None:
+                self.window.poll(wait_s=0.5)
+                if not self._dirty:
+                    self._last_t = None  # an idle pause is not a slow frame
+                    continue
+            else:
+                self.window.poll()
+            for kp in by_frame.pop(i, ()):
+                from .platforms.window import Modifiers
+
+                self._on_key(kp.name, True, Modifiers(shift=kp.shift), scripted=True)
+            if self.window.should_close:
+                break
+            if frames is not None and orbit_deg and i > 0:
+                self.state.camera = turntable(self.state.camera, orbit_deg, 0.0, self.up)
+            last = frames is not None and i == frames - 1
+            shot = None
+            if screenshot and per_frame:
+                shot = screenshot.format(frame=i)
+            elif screenshot and last:
+                shot = screenshot
+            self.frame(shot=shot, settle=last or per_frame)
+            self._dirty = max(self._dirty - 1, 0)
+            i += 1
+        if stats:
+            from .io import write_json
+
+            tri = int(self.tess.entry.mesh.n_triangles) if self.tess.entry is not None else 0
+            write_json(stats, {"size": list(self.size), "frames": len(self.frame_ms), "frame_ms": self.frame_ms,
+                               "triangles": tri, "tessellations": self.tess.count,
+                               "renderer": self.ctx.info.get("GL_RENDERER", "")})
+        return 0
+
+    def close(self) -> None:
+        self.tess.close()
+        self._overlay_pool.shutdown(wait=False, cancel_futures=True)
+        try:
+            if self.gui is not None:
+                self.gui.release()
+            self.lines.release()
+            self.renderer.release()
+        finally:
+            self.window.destroy()
+
+
+class _Panel:
+    """The imgui panel (imgui-bundle 1.6.3 through moderngl-window 3.1.1's integration)."""
+
+    def __init__(self, viewer: Viewer):
+        self.v = viewer
+        self.renderer = None
+        try:
+            from imgui_bundle import imgui
+            from moderngl_window.integrations.imgui_bundle import ModernglWindowRenderer
+        except ImportError as e:
+            raise GLError(f"the panel needs imgui-bundle==1.6.3 ({e}); pip install 'gbuffer-npr[view]'") from None
+        self.imgui = imgui
+        self.ctx = imgui.create_context()
+        imgui.get_io().set_ini_filename("")  # no imgui.ini dropped in the working folder
+        self.renderer = ModernglWindowRenderer(viewer.window.wnd)
+        self._t = time.perf_counter()
+
+    def wants(self, what: str) -> bool:
+        io = self.imgui.get_io()
+        return bool(io.want_capture_mouse if what == "mouse" else io.want_capture_keyboard)
+
+    def draw(self, cam: Camera, size) -> None:
+        imgui, v, st = self.imgui, self.v, self.v.state
+        io = imgui.get_io()
+        now = time.perf_counter()
+        io.delta_time = max(now - self._t, 1e-4)
+        self._t = now
+        io.display_size = v.window.size
+        imgui.new_frame()
+        ms = float(np.median(v.frame_ms[-30:])) if v.frame_ms else 0.0
+        mesh = v.tess.entry.mesh if v.tess.entry is not None else None
+        imgui.set_next_window_pos((8, 8))
+        imgui.set_next_window_bg_alpha(0.6)
+        flags = (imgui.WindowFlags_.no_decoration | imgui.WindowFlags_.always_auto_resize
+                 | imgui.WindowFlags_.no_inputs | imgui.WindowFlags_.no_focus_on_appearing)
+        imgui.begin("##frametime", None, flags)
+        imgui.text(f"{ms:5.1f} ms/frame ({1e3 / ms if ms else 0:4.0f} fps)  {size[0]}x{size[1]}  "
+                   f"{mesh.n_triangles if mesh is not None else 0} triangles"
+                   + ("  (tessellating...)" if v.tess.pending else ""))
+        imgui.text("move object (light fixed to the eye)" if st.mode == "object"
+                   else "move viewpoint (light fixed in the scene)")
+        imgui.end()
+        if st.panel:
+            self._panel(cam, size)
+        imgui.render()
+        self.renderer.render(imgui.get_draw_data())
+
+    def _panel(self, cam, size) -> None:
+        imgui, v, st = self.imgui, self.v, self.v.state
+        sty = st.style
+        imgui.set_next_window_pos((size[0] / v.window.pixel_ratio - 300, 8), imgui.Cond_.first_use_ever)
+        imgui.set_next_window_size((292, 0), imgui.Cond_.first_use_ever)
+        imgui.begin("gbuffer-npr (p: hide)")
+        imgui.separator_text("motion")
+        if imgui.radio_button("move object", st.mode == "object"):
+            v.set_mode("object")
+        imgui.same_line()
+        if imgui.radio_button("move viewpoint", st.mode == "viewpoint"):
+            v.set_mode("viewpoint")
+        imgui.text("light: middle or ctrl+left drag")
+        imgui.separator_text("lines")
+        for k in LINE_KINDS:
+            ch, on = imgui.checkbox(k, k in sty.lines)
+            if ch:
+                v.set_style(lines=tuple(x for x in LINE_KINDS if (x in sty.lines or x == k) and (x != k or on)))
+            imgui.same_line()
+        imgui.new_line()
+        ch, i = imgui.combo("weights", LINE_WEIGHTS.index(sty.line_weights), list(LINE_WEIGHTS))
+        if ch:
+            v.set_style(line_weights=LINE_WEIGHTS[i])
+        ch, w = imgui.slider_float("width px", float(sty.line_width * size[1]), 0.5, 8.0, "%.1f")
+        if ch:
+            v.set_style(line_width=w / size[1])
+        ch, a = imgui.slider_float("crease deg", float(sty.crease_angle_deg), 5.0, 175.0, "%.0f")
+        if ch:
+            v.set_style(crease_angle_deg=a)
+        ch, wi = imgui.checkbox("white interior lines", sty.white_interior)
+        if ch:
+            v.set_style(white_interior=wi)
+        imgui.separator_text("shading")
+        ch, i = imgui.combo("style", SHADINGS.index(st.shading), list(SHADING_LABELS))
+        if ch:
+            st.shading = SHADINGS[i]
+        ch, hl = imgui.checkbox("highlights", sty.highlights)
+        if ch:
+            v.set_style(highlights=hl)
+        for label, f in (("b (blue)", "gooch_b"), ("y (yellow)", "gooch_y"), ("alpha", "gooch_alpha"),
+                         ("beta", "gooch_beta")):
+            ch, x = imgui.slider_float(label, float(getattr(sty, f)), 0.0, 1.0, "%.2f")
+            if ch:
+                v.set_style(**{f: x})
+        ch, bg = imgui.color_edit3("background", list(st.background))
+        if ch:
+            st.background = tuple(float(np.clip(c, 0, 1)) for c in bg)
+        imgui.separator_text("check")
+        ch, ov = imgui.checkbox("Srf-Node lines (red sil., green bound., blue crease)", st.overlay)
+        if ch:
+            st.overlay = ov
+        imgui.separator_text("files")
+        if imgui.button("screenshot (s)"):
+            v.screenshot()
+        imgui.same_line()
+        if imgui.button("save view (v)"):
+            v.save_view()
+        imgui.same_line()
+        if imgui.button("load (r)"):
+            v.load_view()
+        now = time.monotonic()
+        for t, msg in v.messages:
+            if now - t < 8:
+                imgui.text_wrapped(msg)
+        imgui.end()
+
+    def release(self) -> None:
+        if self.renderer is not None:
+            self.renderer.shutdown()
+        self.imgui.destroy_context(self.ctx)
+
+
+def run_viewer(scene: Scene, camera: Camera, args) -> int:
+    """`gbuffer-npr view`: open the preview window and run it (see KEYS_HELP for the bindings).
+
+    Parameters
+    ----------
+    scene : Scene
+        Light, background and style (command-line overrides applied) are the starting state.
+    camera : Camera
+        The starting view.
+    args : argparse.Namespace
+        size, tol_px, frames, orbit, screenshot, keys, mode, view_file, stats, no_panel, overlay.
+
+    Returns
+    -------
+    int
+        0 when the window closed or the scripted frames ran.
+
+    Raises
+    ------
+    GLError
+        No display or no OpenGL 4.3 window (exit 3, one line saying how to get one).
+    InputError
+        Bad --keys, --frames or --orbit (exit 2).
+    """
+    frames = getattr(args, "frames", None)
+    if frames is not None and frames < 1:
+        raise InputError(f"--frames must be at least 1, got {frames}")
+    orbit = float(getattr(args, "orbit", 0.0) or 0.0)
+    if not np.isfinite(orbit):
+        raise InputError(f"--orbit must be a finite number of degrees, got {orbit}")
+    keys = parse_keys(getattr(args, "keys", None))
+    shot = getattr(args, "screenshot", None)
+    if shot and "{frame" in shot:
+        try:
+            shot.format(frame=0)
+        except (KeyError, IndexError, ValueError):
+            raise InputError(f"--screenshot: bad pattern {shot!r} (use e.g. out_{{frame:03d}}.png)") from None
+    scripted = frames is not None
+    viewer = Viewer(scene, camera, size=tuple(args.size), mode=getattr(args, "mode", None),
+                    tol_px=float(getattr(args, "tol_px", 0.5)),
+                    view_file=getattr(args, "view_file", None) or DEFAULT_VIEW_FILE, screenshot=shot,
+                    vsync=not scripted and not getattr(args, "no_vsync", False),
+                    panel=not getattr(args, "no_panel", False), overlay=bool(getattr(args, "overlay", False)))
+    try:
+        return viewer.run(frames, orbit, keys, shot, getattr(args, "stats", None))
+    finally:
+        viewer.close()
