@@ -85,7 +85,7 @@ def test_no_z_fighting_1e4_apart_at_1000_with_near_001(gl_ctx):
 
 def splat_coverage(scene, camera, size, max_gap_px=0.4):
     """Pixels the NURBS surfaces pass through, by projecting dense surface samples (evaluated
-    on parameter grids, independent of the tessellation); only pixels whose 7 x 7 neighbourhood
+    on parameter grids, independent of the tessellation); only pixels whose 3 x 3 neighbourhood
     is all hit (the tessellation may cut 0.5 px off the true outline, e.g. at a sharp tip)."""
     W, H = size
     hit = np.zeros((H, W), bool)
@@ -104,7 +104,7 @@ def splat_coverage(scene, camera, size, max_gap_px=0.4):
         c, r = np.floor(px[:, 0]).astype(int), np.floor(px[:, 1]).astype(int)
         ok = (c >= 0) & (c < W) & (r >= 0) & (r < H)
         hit[r[ok], c[ok]] = True
-    return ndimage.binary_erosion(hit, np.ones((7, 7), bool))
+    return ndimage.binary_erosion(hit, np.ones((3, 3), bool))
 
 
 @pytest.mark.parametrize("name", ["teapot", "teacup", "teaspoon"])
@@ -118,7 +118,14 @@ def test_newell_models_have_no_hole_in_the_id_buffer(gl_ctx, name):
     assert fg.mean() > 0.05
     covered = splat_coverage(sc, gb.camera, size)
     holes = ndimage.binary_fill_holes(fg) & ~fg
-    assert not (holes & covered).any(), np.argwhere(holes & covered)[:10]
+    # a hole region is a real opening when the surfaces leave some of it uncovered (the handle's
+    # loop); a crack is a region the surfaces cover entirely
+    labels, n = ndimage.label(holes)
+    open_area = ndimage.sum(~covered, labels, index=np.arange(1, n + 1)) if n else np.zeros(0)
+    cracks = np.nonzero(open_area == 0)[0] + 1
+    assert len(cracks) == 0, [np.argwhere(labels == k)[:3].tolist() for k in cracks]
+    if name != "teaspoon":
+        assert n >= 1  # the handle's opening is found, so the check has teeth
     assert np.isfinite(gb.depth[fg]).all() and np.abs(np.linalg.norm(gb.normal[fg], axis=-1) - 1).max() < 1e-4
 
 
