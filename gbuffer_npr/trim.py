@@ -333,5 +333,12 @@ def _runs(lp: np.ndarray, mask: np.ndarray):
     return runs
 
 
-__all__ = ["inside_trim", "tessellate_trimmed", "trim_boundary_curves", "classify_boundaries", "trimmed_area",
-           "mesh_area", "clamp_uv"]
+__all__ = [
+    "clamp_uv",
+    "classify_boundaries",
+    "inside_trim",
+    "mesh_area",
+    "tessellate_trimmed",
+    "trim_boundary_curves",
+    "trimmed_area",
+]

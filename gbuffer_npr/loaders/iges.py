@@ -93,7 +93,7 @@ class Piece:
         H = B @ np.concatenate([self.points * self.weights[:, None], self.weights[:, None]], axis=1)
         return H[:, :3] / H[:, 3:]
 
-    def transformed(self, R: np.ndarray, T: np.ndarray) -> "Piece":
+    def transformed(self, R: np.ndarray, T: np.ndarray) -> Piece:
         return Piece(self.degree, self.knots, self.points @ R.T + T, self.weights, self.t0, self.t1, self.remap)
 
 
@@ -152,7 +152,7 @@ class IgesFile:
             sec[c].append((n, ln))
         for c in "GDP":
             if not sec[c]:
-                self.fail(f"no {'global directory parameter'.split()['GDP'.index(c)]} section ({c}); truncated?")
+                self.fail(f"no {['global', 'directory', 'parameter']['GDP'.index(c)]} section ({c}); truncated?")
         self.sec = sec
         self.n_lines = len(lines)
         if not sec["T"]:
@@ -271,7 +271,7 @@ class IgesFile:
 
     def _tokens(self, text, e, first_line, width):
         """Split parameter text at the delimiters, honouring Hollerith strings (nH...)."""
-        pd, rd = self.pd, self.rd
+        pd = self.pd
         end = self._record_end(text, e, first_line, width)
         body = text[:end]
         toks, starts = [], []
@@ -539,7 +539,7 @@ class Builder:
             ap = self.curve(axis)[0].points
             gp = self.curve(gen)
             if len(gp) != 1:
-                self.skipped[f"120 with a composite generatrix"] += 1
+                self.skipped["120 with a composite generatrix"] += 1
                 return None
             if not ta > sa:
                 f.fail(f"surface of revolution with empty angle range [{sa}, {ta}]", e, f._line(e, 2))
@@ -844,4 +844,4 @@ def _is_dependent(e: Entity) -> bool:
     return sub.strip() in ("01", "03")
 
 
-__all__ = ["load_iges", "IgesFile", "IgesWarning", "sample_pieces", "orient", "signed_area"]
+__all__ = ["IgesFile", "IgesWarning", "load_iges", "orient", "sample_pieces", "signed_area"]

@@ -178,8 +178,8 @@ def _as_bs(geom):
 def _pcurve_points(edge, face, tol):
     """uv points along an edge's pcurve on the face, in the edge's direction within the wire."""
     from OCP.BRep import BRep_Tool
-    from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
     from OCP.GCPnts import GCPnts_QuasiUniformDeflection
+    from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
     from OCP.TopAbs import TopAbs_REVERSED
 
     c2d = BRep_Tool.CurveOnSurface_s(edge, face, 0.0, 0.0)
@@ -493,4 +493,4 @@ def occ_triangulation(shape, linear_deflection: float, angular_deflection: float
     return np.concatenate(pts), np.concatenate(tris), np.concatenate(fid)
 
 
-__all__ = ["load_step", "read_shape", "shape_to_scene", "have_occ", "trimmed_area", "occ_triangulation", "INSTALL"]
+__all__ = ["INSTALL", "have_occ", "load_step", "occ_triangulation", "read_shape", "shape_to_scene", "trimmed_area"]
