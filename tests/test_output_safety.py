@@ -238,3 +238,117 @@ def test_json_scene_loading_is_plain_data(tmp_path):
     p.write_text(json.dumps({"parts": [], "__class__": "os.system", "!!python/object": "x"}))
     with pytest.raises(InputError, match="unknown key"):
         load_scene(str(p))
+
+
+# ---------------------------------------------------------------------------- resource limits
+def test_image_size_above_the_budget_is_refused_with_the_estimate():
+    from gbuffer_npr.errors import ResourceError
+    from gbuffer_npr.limits import BYTES_PER_PIXEL, check_image_size
+
+    assert check_image_size((640, 480)) == (640, 480)
+    with pytest.raises(ResourceError, match=r"100000x100000 would need about 1200\.00 GB.*budget of 4\.29 GB"):
+        check_image_size((100_000, 100_000))
+    budget = 1000 * 1000 * BYTES_PER_PIXEL
+    check_image_size((1000, 1000), max_bytes=budget)
+    with pytest.raises(ResourceError, match="above the memory budget"):
+        check_image_size((1001, 1000), max_bytes=budget)
+
+
+def test_image_size_budget_follows_the_environment(monkeypatch):
+    from gbuffer_npr.errors import ResourceError
+    from gbuffer_npr.limits import check_image_size
+
+    monkeypatch.setenv("GBUFFER_NPR_MEMORY_BUDGET", "1e6")
+    with pytest.raises(ResourceError, match="budget of 0.00 GB"):
+        check_image_size((256, 256))
+    monkeypatch.setenv("GBUFFER_NPR_MEMORY_BUDGET", "lots")
+    with pytest.raises(ResourceError, match="not a number"):
+        check_image_size((2, 2))
+
+
+@pytest.mark.parametrize("size", [(0, 5), (-1, 5), (2.5, 3), ("a", 3), (True, 2), (5,), None])
+def test_bad_image_sizes_are_input_errors(size):
+    from gbuffer_npr.errors import InputError
+    from gbuffer_npr.limits import check_image_size
+
+    with pytest.raises(InputError):
+        check_image_size(size)
+
+
+def test_image_size_above_the_gl_maximum_names_the_limit(gl_ctx):
+    from gbuffer_npr.errors import ResourceError
+    from gbuffer_npr.limits import check_image_size
+
+    m = int(gl_ctx.info["GL_MAX_TEXTURE_SIZE"])
+    assert check_image_size((m, 8), gl_ctx) == (m, 8)
+    with pytest.raises(ResourceError, match=f"GL_MAX_TEXTURE_SIZE.*{m}x{m}"):
+        check_image_size((m + 1, 8), gl_ctx)
+    with pytest.raises(ResourceError, match="GL_MAX"):
+        check_image_size((8, m + 1), gl_ctx)
+
+
+def test_refinement_above_the_budget_is_refused_before_inserting():
+    """refine_uniform(1e9) would list 4e9 knots before inserting any: refused at once."""
+    from gbuffer_npr.errors import InputError, ResourceError
+
+    s = sphere(where="ball.json, part 1, surface 1")
+    with pytest.raises(ResourceError, match=r"surface 1: refinement to a 4000000005 x 2000000003 control net would need"):
+        s.refine_uniform(10**9, 10**9)
+    with pytest.raises(ResourceError, match="control net"):
+        s.refine(np.linspace(0.01, 0.99, 5000), np.linspace(0.01, 0.99, 5000), max_bytes=10**6)
+    r = s.refine_uniform(2, 2, max_bytes=10**6)  # small refinements still go through
+    assert r.shape == (13, 7)
+    with pytest.raises(InputError, match="per_span_u must be an integer"):
+        s.refine_uniform(0, 2)
+    with pytest.raises(InputError, match="within"):
+        s.refine([1.5])
+
+
+def test_refinement_budget_follows_the_environment(monkeypatch):
+    from gbuffer_npr.errors import ResourceError
+
+    monkeypatch.setenv("GBUFFER_NPR_MEMORY_BUDGET", "5000")
+    with pytest.raises(ResourceError, match="budget of 0.00 GB"):
+        sphere().refine_uniform(2, 2)
+
+
+def test_tessellation_above_the_budget_is_refused_with_the_estimate():
+    from gbuffer_npr import tessellate
+    from gbuffer_npr.errors import ResourceError
+
+    from hard_cases.scenes import scene_of
+
+    with pytest.raises(ResourceError, match=r"tessellation would need about .* GB \(\d+ vertices\)"):
+        tessellate(scene_of({"b": [sphere()]}), tol_world=1e-6, cull=False, max_bytes=10**8)
+
+
+def _limited(max_as=6 * 1024**3):
+    import resource
+
+    def f():
+        resource.setrlimit(resource.RLIMIT_AS, (max_as, max_as))
+    return f
+
+
+@pytest.mark.parametrize("command,ext", [("gbuffer", "npz"), ("render", "png"), ("edges", "npz")])
+def test_cli_refuses_an_image_over_the_budget_up_front(tmp_path, scene_file, command, ext):
+    """2000 x 2000 (about 0.48 GB) with a 100 MB budget: refused before rendering (exit 2, the estimate named).
+    Run under an address-space limit so a missing check cannot hurt the machine."""
+    out = tmp_path / f"o.{ext}"
+    e = dict(os.environ, GBUFFER_NPR_MEMORY_BUDGET="1e8")
+    r = subprocess.run([PY, "-m", "gbuffer_npr", command, scene_file, "--size", "2000x2000", "--out", str(out)],
+                       capture_output=True, text=True, env=e, timeout=120, preexec_fn=_limited())
+    assert r.returncode == 2, (r.returncode, r.stderr[-1500:])
+    assert "2000x2000" in r.stderr and "GB" in r.stderr and "budget" in r.stderr
+    assert not out.exists()
+
+
+def test_cli_refuses_an_image_above_the_gl_maximum(tmp_path, scene_file, gl_ctx):
+    """Above GL_MAX_TEXTURE_SIZE: exit 2 naming the limit, not a misleading driver error."""
+    m = int(gl_ctx.info["GL_MAX_TEXTURE_SIZE"])
+    out = tmp_path / "o.npz"
+    r = subprocess.run([PY, "-m", "gbuffer_npr", "gbuffer", scene_file, "--size", f"{m + 16}x{m + 16}", "--out", str(out)],
+                       capture_output=True, text=True, timeout=120, preexec_fn=_limited())
+    assert r.returncode == 2, (r.returncode, r.stderr[-1500:])
+    assert "GL_MAX" in r.stderr
+    assert not out.exists()
