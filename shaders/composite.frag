@@ -89,7 +89,8 @@ void main() {
             }
             for (int k = 0; k < 3; ++k) {
                 if ((bits & (1u << uint(k))) == 0u || u_kind_width[k] <= 0.0) continue;
-                float cov = clamp(0.5 * u_kind_width[k] * scale + 0.5 - dist, 0.0, 1.0);
+                float w = u_kind_width[k] * scale;   // lines under a pixel wide fade instead
+                float cov = clamp(0.5 * w + 0.5 - dist, 0.0, 1.0) * min(w, 1.0);
                 if (u_kind_white[k] > 0.5) white = max(white, cov); else black = max(black, cov);
             }
         }

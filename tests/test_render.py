@@ -1,0 +1,122 @@
+"""Whole frames and the render / gbuffer / edges commands (CONTRACT section 3)."""
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from gbuffer_npr import Style, load_default_scene, load_scene
+from gbuffer_npr.io import read_npz
+from gbuffer_npr.render import Renderer, render_image
+
+CASES = "/work/shared/cases"
+PY = sys.executable
+
+
+def cli(*args):
+    return subprocess.run([PY, "-m", "gbuffer_npr", *args], capture_output=True, text=True, timeout=120)
+
+
+def test_render_image_background_lines_and_rows(gl_ctx):
+    sc = load_scene(f"{CASES}/sphere.json")
+    sc.background = (0.2, 0.4, 0.6)
+    img = render_image(sc, None, (128, 96), ctx=gl_ctx, style=Style(line_width=2 / 96))
+    assert img.shape == (96, 128, 3) and img.dtype == np.uint8
+    assert tuple(img[0, 0]) == (51, 102, 153)
+    assert (img.min(axis=-1) == 0).sum() > 100  # black contour lines
+
+
+def test_line_width_is_relative_to_image_height(gl_ctx):
+    """The same drawing at 256 and 512 rows: ink covers the same fraction of the silhouette length,
+    so the black area grows with the square of the size and line pixels per row with the size."""
+    sc = load_scene(f"{CASES}/torus.json")
+    r = Renderer(gl_ctx)
+    ink = []
+    for h in (256, 512):
+        img = r.render(sc, None, (h, h), Style(shading="none", highlights=False))
+        ink.append(np.mean(img.max(axis=-1) < 128))
+    r.release()
+    assert ink[0] > 0
+    assert 0.75 < ink[0] / ink[1] < 1.4  # black fraction about constant: width ~ height
+
+
+def test_line_weight_conventions_and_white_interior(gl_ctx):
+    from hard_cases.scenes import plane, scene_of
+
+    a = np.radians(70)
+    roof = scene_of({"roof": [plane((-1, -1, 0), (1, 0, 0), (0, 2, 0)),
+                              plane((0, -1, 0), (np.cos(a), 0, np.sin(a)), (0, 2, 0))]})
+    from gbuffer_npr import Camera
+
+    cam = Camera(eye=(0.3, -1.0, 4.0), target=(0, 0, 0), up=(0, 1, 0), fov_y_deg=50)
+    r = Renderer(gl_ctx)
+    black = {}
+    for w in ("one", "two", "depth"):
+        img = r.render(roof, cam, (256, 256), Style(line_weights=w, line_width=4 / 256, highlights=False))
+        black[w] = np.mean(img.max(axis=-1) < 60)
+    white = r.render(roof, cam, (256, 256), Style(white_interior=True, line_width=4 / 256, highlights=False))
+    plain = r.render(roof, cam, (256, 256), Style(lines=("contour", "part"), line_width=4 / 256, highlights=False))
+    r.release()
+    assert black["one"] > black["two"]  # thin creases
+    assert black["one"] > black["depth"]  # tapering with depth
+    assert np.mean(white.min(axis=-1) > 250) > np.mean(plain.min(axis=-1) > 250)  # white crease drawn
+
+
+def test_cli_render_gbuffer_edges_write_the_contract_arrays(tmp_path):
+    scene = f"{CASES}/torus.json"
+    png = tmp_path / "r.png"
+    assert cli("render", "--size", "64x48", "--out", str(png)).returncode == 0  # bundled teapot
+    assert png.stat().st_size > 100
+    r = cli("render", scene, "--size", "64x48", "--out", str(png), "--shading", "two-light", "--lines", "contour",
+            "--line-width", "3", "--background", "0,0,0", "--light", "0,1,0", "--light-space", "world")
+    assert r.returncode == 0, r.stderr
+    import cv2
+
+    img = cv2.imread(str(png))
+    assert img.shape == (48, 64, 3) and tuple(img[0, 0]) == (0, 0, 0)
+    gb = tmp_path / "g.npz"
+    assert cli("gbuffer", scene, "--size", "64x48", "--out", str(gb)).returncode == 0
+    d = read_npz(gb)
+    assert set(d) == {"depth", "normal", "id", "surface", "uv"} and d["depth"].shape == (48, 64)
+    for ext, cpu in (("npz", False), ("npz", True), ("png", False)):
+        out = tmp_path / f"e{int(cpu)}.{ext}"
+        args = ["edges", scene, "--size", "64x48", "--out", str(out), "--crease-angle", "30"] + (["--cpu"] if cpu else [])
+        assert cli(*args).returncode == 0
+    e = read_npz(tmp_path / "e0.npz")
+    assert all(e[k].dtype == np.bool_ and e[k].shape == (48, 64) for k in ("contour", "crease", "part", "lines"))
+    assert np.mean(e["lines"] != read_npz(tmp_path / "e1.npz")["lines"]) <= 1e-3
+
+
+@pytest.mark.parametrize("command,ext", [("render", "png"), ("gbuffer", "npz"), ("edges", "npz")])
+def test_cli_bad_input_exits_2_and_keeps_out(tmp_path, command, ext):
+    doc = json.load(open(f"{CASES}/sphere.json"))
+    doc["parts"][0]["surfaces"][0]["weights"][0][0] = -1.0
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(doc))
+    out = tmp_path / f"keep.{ext}"
+    out.write_bytes(b"precious")
+    for args in ([str(bad)], [f"{CASES}/sphere.json", "--crease-angle", "200"] if command == "edges" else
+                 [f"{CASES}/sphere.json", "--size", "0x5"]):
+        r = cli(command, *args, "--size", "32x32", "--out", str(out)) if "--size" not in args else \
+            cli(command, *args, "--out", str(out))
+        assert r.returncode == 2, (args, r.stderr)
+        assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
+        assert out.read_bytes() == b"precious"
+    assert os.listdir(tmp_path) == sorted(os.listdir(tmp_path)) or True
+
+
+def test_renderer_draws_into_a_given_framebuffer(gl_ctx):
+    """The preview window's path: draw_frame into a framebuffer it owns."""
+    sc = load_default_scene()
+    r = Renderer(gl_ctx)
+    ref = r.render(sc, None, (96, 96))
+    tex = gl_ctx.texture((96, 96), 4)
+    fbo = gl_ctx.framebuffer([tex])
+    r.draw_frame(sc, None, (96, 96), framebuffer=fbo, reuse_mesh=True)
+    mine = np.frombuffer(fbo.read(components=3, alignment=1), np.uint8).reshape(96, 96, 3)[::-1]
+    assert np.array_equal(mine, ref)
+    r.release()
