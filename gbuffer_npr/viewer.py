@@ -787,6 +787,8 @@ class Viewer:
         the last frame waits for background work and is written to `screenshot` (a path with
         "{frame}" in it, e.g. out_{frame:03d}.png, writes every frame).  Returns 0.
         """
+        from .platforms.window import Modifiers
+
         by_frame: dict = {}
         for kp in keys:
             by_frame.setdefault(kp.frame, []).append(kp)
@@ -803,14 +805,12 @@ class Viewer:
                     continue
             else:
                 self.window.poll()
+            if frames is not None and orbit_deg and i > 0:
+                self.state.camera = turntable(self.state.camera, orbit_deg, 0.0, self.up)
             for kp in by_frame.pop(i, ()):
-                from .platforms.window import Modifiers
-
                 self._on_key(kp.name, True, Modifiers(shift=kp.shift), scripted=True)
             if self.window.should_close:
                 break
-            if frames is not None and orbit_deg and i > 0:
-                self.state.camera = turntable(self.state.camera, orbit_deg, 0.0, self.up)
             last = frames is not None and i == frames - 1
             shot = None
             if screenshot and per_frame:

@@ -19,7 +19,15 @@ from dataclasses import dataclass, field
 from ..errors import GLError
 
 WINDOW_HINT = ("run it on a desktop session, over `ssh -X`, or under a virtual X server: "
-               "xvfb-run -a gbuffer-npr view ... (Debian/Ubuntu: apt-get install xvfb xauth)")
+               "xvfb-run -a gbuffer-npr view ...")
+XVFB_INSTALL = " (Debian/Ubuntu: apt-get install xvfb xauth)"
+
+
+def window_hint() -> str:
+    """How to get a window, saying whether xvfb-run is installed here."""
+    import shutil
+
+    return WINDOW_HINT + ("" if shutil.which("xvfb-run") else XVFB_INSTALL)
 EXTRA_HINT = "pip install 'gbuffer-npr[view]' (moderngl-window==3.1.1, imgui-bundle==1.6.3, glfw)"
 
 # glfw key codes of non-printable keys -> names (printable keys are their ASCII character)
@@ -49,7 +57,7 @@ def check_display() -> None:
     """
     if sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
         if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
-            raise GLError(f"no display to open a window on (DISPLAY is not set); {WINDOW_HINT}")
+            raise GLError(f"no display to open a window on (DISPLAY is not set); {window_hint()}")
 
 
 @dataclass
@@ -112,7 +120,7 @@ class Window:
             err = glfw.get_error()[1] or b""
             display = os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")
             raise GLError(f"cannot open a window on display {display!r} ({err.decode(errors='replace')}); "
-                          f"{WINDOW_HINT}")
+                          f"{window_hint()}")
         try:
             self.wnd = GlfwWindow(title=title, gl_version=(4, 3), size=tuple(int(x) for x in size), resizable=True,
                                   visible=visible, vsync=vsync, samples=0)
@@ -121,7 +129,7 @@ class Window:
             glfw.terminate()
             msg = " ".join(f"{e} {err.decode(errors='replace')}".split())
             raise GLError(f"could not create an OpenGL 4.3 window: {msg}; a driver with OpenGL 4.3 "
-                          f"(Mesa 20+: apt-get install libgl1-mesa-dri) and {WINDOW_HINT}") from None
+                          f"(Mesa 20+: apt-get install libgl1-mesa-dri) and {window_hint()}") from None
         self.wnd.exit_key = None  # the viewer decides what Escape does
         self.wnd.fullscreen_key = None
         self.ctx = self.wnd.ctx
