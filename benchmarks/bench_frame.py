@@ -1,0 +1,116 @@
+#!/usr/bin/env python3
+"""Milliseconds per stage of one frame: tessellation, G-buffer, edges (GPU and CPU reference),
+composite and readback, for Newell's teapot, teacup and teaspoon at 512, 1024 and 2048 square.
+
+GPU stages are timed with ctx.finish() after the draw, so the GPU's work is counted, not only
+the command submission.  `frame` = G-buffer + GPU edges + composite (no readback), the
+interactive path; the mesh stays on the GPU between frames (steady state).  Medians of
+--repeat runs.  numpy runs single-threaded (OPENBLAS_NUM_THREADS=1).
+
+usage: python benchmarks/bench_frame.py [--repeat 5] [--sizes 512,1024,2048] [--csv bench-out/frame.csv]
+"""
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
+import csv  # noqa: E402
+import statistics  # noqa: E402
+import time  # noqa: E402
+
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "gbuffer_npr", "data")
+SHARED = "/work/shared/data"
+MODELS = ("teapot", "teacup", "teaspoon")
+STAGES = ("tessellation", "gbuffer", "edges_gpu", "edges_cpu", "composite", "readback", "frame")
+
+
+def model_path(name):
+    for d in (DATA, SHARED):
+        p = os.path.join(d, f"newell_{name}_schneider1990.txt")
+        if os.path.exists(p):
+            return p
+    raise SystemExit(f"newell_{name}_schneider1990.txt not found in {DATA} or {SHARED}")
+
+
+def timed(fn, finish=None):
+    t = time.perf_counter()
+    out = fn()
+    if finish is not None:
+        finish()
+    return (time.perf_counter() - t) * 1e3, out
+
+
+def bench(ctx, scene, size, repeat):
+    from gbuffer_npr.edges import detect_edges
+    from gbuffer_npr.render import Renderer
+    from gbuffer_npr.tessellate import tessellate
+
+    r = Renderer(ctx)
+    cam = scene.resolved_camera(size)
+    rows = {k: [] for k in STAGES}
+    for _ in range(repeat):
+        rows["tessellation"].append(timed(lambda: tessellate(scene, cam, size))[0])
+    r.prepare(scene, cam, size)
+    r.draw_gbuffer()  # warm-up: upload, shader compile, target allocation
+    r.draw_edges(scene.style.crease_angle_deg)
+    r.draw_composite()
+    r.read_image()
+    ctx.finish()
+    for _ in range(repeat):
+        g = timed(r.draw_gbuffer, ctx.finish)[0]
+        e = timed(lambda: r.draw_edges(scene.style.crease_angle_deg), ctx.finish)[0]
+        c = timed(r.draw_composite, ctx.finish)[0]
+        rows["gbuffer"].append(g)
+        rows["edges_gpu"].append(e)
+        rows["composite"].append(c)
+        rows["frame"].append(g + e + c)
+        rows["readback"].append(timed(r.read_image)[0])
+        gb = r.read_gbuffer()
+        rows["edges_cpu"].append(timed(lambda: detect_edges(gb, scene.style.crease_angle_deg))[0])
+    n_tri = r.entry.mesh.n_triangles
+    r.release()
+    return {k: statistics.median(v) for k, v in rows.items()}, n_tri
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--sizes", default="512,1024,2048")
+    ap.add_argument("--models", default=",".join(MODELS))
+    ap.add_argument("--csv", default="bench-out/frame.csv")
+    args = ap.parse_args(argv)
+
+    from gbuffer_npr import load_scene
+    from gbuffer_npr.gl import create_context
+
+    ctx = create_context()
+    renderer = ctx.info.get("GL_RENDERER", "?")
+    results = []
+    for name in args.models.split(","):
+        scene = load_scene(model_path(name))
+        for s in (int(x) for x in args.sizes.split(",")):
+            med, n_tri = bench(ctx, scene, (s, s), args.repeat)
+            results.append({"model": name, "size": f"{s}x{s}", "triangles": n_tri, **{k: round(v, 2) for k, v in med.items()}})
+            print(f"  {name} {s}: frame {med['frame']:.1f} ms", flush=True)
+    head = ["model", "size", "triangles", *STAGES]
+    print(f"\nms per stage, median of {args.repeat}; GL_RENDERER = {renderer}; OPENBLAS_NUM_THREADS=1; "
+          "frame = gbuffer + edges_gpu + composite (no readback)\n")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "---|" * len(head))
+    for row in results:
+        print("| " + " | ".join(str(row[k]) for k in head) + " |")
+    if args.csv:
+        os.makedirs(os.path.dirname(os.path.abspath(args.csv)), exist_ok=True)
+        with open(args.csv, "w", newline="") as f:
+            w = csv.DictWriter(f, fieldnames=head + ["gl_renderer"])
+            w.writeheader()
+            for row in results:
+                w.writerow({**row, "gl_renderer": renderer})
+        print(f"\nwrote {args.csv}")
+    ctx.release()
+
+
+if __name__ == "__main__":
+    main()
