@@ -202,13 +202,18 @@ def test_the_package_never_unpickles_or_evaluates_file_content():
     assert not problems, problems
 
 
+#: modules allowed to write in place, and why (scratch files that are no command's output)
+SCRATCH_WRITERS = {"io.py": "the atomic writers themselves",
+                   "bench_peers.py": "config and script for a Blender subprocess, in a temporary work folder"}
+
+
 def test_outputs_go_through_the_atomic_writers():
     """Static guard: outside io.py no module writes a file in place (open for writing, np.save,
     cv2.imwrite, savefig, Path.write_*), so every command's output is atomic."""
     problems = []
     for path in _python_sources():
         rel = os.path.relpath(path, PKG)
-        if rel == "io.py":
+        if rel in SCRATCH_WRITERS:
             continue
         with open(path) as f:
             tree = ast.parse(f.read(), path)
