@@ -508,10 +508,23 @@ def coincident_parts(ctx):
     minority = float(counts.min() / counts.sum())
     nondet = int(sum(np.sum(ids[0] != x) for x in ids[1:]))
     part_lines = int(np.sum(em.part))
-    name = "coincident surfaces of two parts"
-    return [Result(name, "minority part's share of the pixels (speckle)", minority, 0.0),
-            Result(name, "pixels differing between runs", nondet, 0),
-            Result(name, "part-boundary line pixels (there is no boundary)", part_lines, 0)]
+    name = "coincident surfaces of two parts (same parametrisation)"
+    out = [Result(name, "minority part's share of the pixels (speckle)", minority, 0.0),
+           Result(name, "pixels differing between runs", nondet, 0),
+           Result(name, "part-boundary line pixels (there is no boundary)", part_lines, 0)]
+    # the same geometry parametrised differently: depths agree only to rounding, so a plain
+    # depth test picks a per-pixel winner by rounding noise
+    p2 = plane((1, 1, 0.0), (-2, 0, 0), (0, -2, 0), degree=3)  # reversed, degree 3
+    k = np.asarray(s1.knots_u)
+    s3 = NurbsSurface(2, 2, 1 - k[::-1], s1.knots_v, s1.control_points[::-1], s1.weights[::-1])  # u reversed
+    sc = scene_of({"a": [p, s1], "b": [p2, s3]})
+    ids = [_render(sc, cam, ctx, edges=False)[0].id for _ in range(2)]
+    fg = ids[0] > 0
+    counts = np.bincount(ids[0][fg], minlength=3)[1:]
+    name = "coincident surfaces of two parts (different parametrisation)"
+    out += [Result(name, "minority part's share of the pixels (speckle)", float(counts.min() / counts.sum()), 0.0),
+            Result(name, "pixels differing between runs", int(np.sum(ids[0] != ids[1])), 0)]
+    return out
 
 
 # ============================================================================ silhouettes
