@@ -62,9 +62,10 @@ class LineModel:
         return cls(SrfNode(surfaces, level, tile_cells), bm, build_junctions(surfaces, bm), level)
 
 
-def default_level(scene, camera, size, cell_px: float = 24.0, lo: int = 1, hi: int = 6) -> np.ndarray:
+def default_level(scene, camera, size, cell_px: float = 6.0, lo: int = 1, hi: int = 7) -> np.ndarray:
     """Per-surface refinement level so that a node cell spans about cell_px pixels in this view
-    (each knot span is split into 2**level pieces)."""
+    (each knot span is split into 2**level pieces): short enough chords that the polyline stays
+    within ~0.1 px of the curve between its polished points."""
     levels = []
     for s in scene.surfaces:
         (u0, u1), (v0, v1) = s.domain
@@ -98,7 +99,7 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
     gbuffer : GBuffer, optional
         For visibility; rendered here (`render_gbuffer`, tessellation 0.5 px) when not given.
     level : int or array, optional
-        Refinement level (2**level pieces per knot span); default from the view (~24 px cells).
+        Refinement level (2**level pieces per knot span); default from the view (~6 px cells).
     tol_px : float
         Polish tolerance in pixels.
     ctx : moderngl.Context, optional

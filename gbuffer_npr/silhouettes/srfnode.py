@@ -361,7 +361,8 @@ class SrfNode:
         """Silhouette polylines for one view (see the module docstring)."""
         W, H = size
         cells = self.candidate_cells(camera, prune)
-        empty = SrfNodeResult([], 0, int(cells.size), self.n_cells)
+        n_visit = int(cells.size)
+        empty = SrfNodeResult([], 0, n_visit, self.n_cells)
         if cells.size == 0:
             return empty
         cc = self.cell_corners[cells]  # (Nc, 4)
@@ -422,7 +423,7 @@ class SrfNode:
             if len(idx) < 2:
                 continue
             out.append(dict(xyz=X[idx], uv=uv[idx], surface=surf[idx], closed=bool(closed and len(idx) > 2)))
-        return SrfNodeResult(out, int(len(xedges)), int(cells.size), self.n_cells)
+        return SrfNodeResult(out, int(len(xedges)), n_visit, self.n_cells)
 
     def _node_values(self, camera, a, b, nodes, cval):
         ia, ib = np.searchsorted(nodes, a), np.searchsorted(nodes, b)
