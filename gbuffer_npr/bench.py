@@ -1,0 +1,1115 @@
+"""`gbuffer-npr bench`: speed against error, against geometric methods and against peer tools.
+
+One run writes, to ``--out DIR``: ``results.csv`` (one row per model, method and setting),
+``report.md`` (machine, headline table, fastest method per error level, every row) and PNG plots
+(time against error with the Pareto front, time against image size, time against model size with
+fitted log-log exponents).
+
+Error is measured against a converged geometric reference of the same view: Srf-Node silhouettes
+at a high refinement level, polished to 0.001 px, plus the sampled boundaries and creases, with
+visibility against a fine G-buffer (tessellation 0.1 px).  Every method's line points are put in
+the pixel units of the reference image (``ref_size``, 1024 square in a full run) and scored with
+`gbuffer_npr.compare` (precision, recall, F1 at 1.5 px, and the precision-side distances p95 and
+max): image methods by their edge-pixel centres (scaled from their own size), curve methods by
+points sampled 0.25 px apart along their visible runs.  The reference is sampled 0.05 px apart,
+so distances carry up to 0.025 px of sampling floor.  Per row, P/R/F1 are the mean over views,
+p95 and max the worst view.
+
+Times are per view: the median (min, max) over views x repeats, after one warm-up call per
+view.  Per-view work only: the tessellation and Srf-Node's view-independent precomputation are
+timed in rows of their own; peers get our tessellation already loaded.  GL work ends with
+``ctx.finish()``.  numpy runs single-threaded (OPENBLAS_NUM_THREADS=1, set by re-executing the
+CLI when it is not); Mesa's llvmpipe uses its own threads.
+
+Entry point: `run_bench(args)` (``args.quick``, ``args.out``, ``args.smoke``); the pieces
+(`bench_models`, `measure`, `score_*`, the plots) are importable for benchmarks/ scripts.
+"""
+from __future__ import annotations
+
+import csv
+import io
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from dataclasses import dataclass, field, fields, replace
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+REPO = os.path.dirname(HERE)
+SHARED = os.path.join(os.path.dirname(REPO), "shared")
+DATA = os.path.join(SHARED, "data")
+CASES = os.path.join(SHARED, "cases")
+TOL_PX = 1.5  # match tolerance of precision / recall / F1 (px of the reference image)
+REF_GAP_PX = 0.05  # reference sampling step
+PRED_GAP_PX = 0.25  # sampling step along predicted curves (REFERENCE: <= 0.25 px)
+ERROR_LEVELS = (8.0, 4.0, 2.0, 1.0, 0.5, 0.25, 0.1)  # p95 px for the fastest-method table
+MIN_F1 = 0.9  # a row counts at an error level only with F1 at least this
+
+
+# ---------------------------------------------------------------------------- the plan
+@dataclass
+class Plan:
+    """What one run measures (full, --quick or --smoke)."""
+
+    name: str
+    models: tuple
+    views: int
+    ref_size: int
+    ref_level: int
+    sizes: tuple  # image-space methods
+    levels: tuple  # Srf-Node refinement levels
+    mesh_tols: tuple  # tessellation tolerances (px at ref_size) for mesh methods
+    peer_tol: float  # tessellation given to the peers (px at ref_size): the torus gets ~200k triangles
+    repeats: int
+    budget_s: float  # time budget per row for the repeats
+    blender_models: tuple
+    freestyle: bool
+    nurbs_eval: bool
+    big_grid: int  # the many-parts scene is big_grid x big_grid objects
+
+
+def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
+    """The full plan, or the short one `--quick` runs (under 3 minutes here), or `--smoke`."""
+    if smoke:
+        return Plan("smoke", models=("torus",), views=1, ref_size=256, ref_level=5, sizes=(128, 256), levels=(2,),
+                    mesh_tols=(1.0,), peer_tol=0.5, repeats=1, budget_s=0.2, blender_models=(), freestyle=False,
+                    nurbs_eval=False, big_grid=0)
+    if quick:
+        return Plan("quick", models=("teaspoon", "torus"), views=1, ref_size=512, ref_level=6, sizes=(256, 512),
+                    levels=(2, 4), mesh_tols=(1.0, 0.25), peer_tol=0.2, repeats=3, budget_s=0.5,
+                    blender_models=("torus",), freestyle=False, nurbs_eval=True, big_grid=0)
+    return Plan("full", models=("teapot", "teacup", "teaspoon", "torus", "many-parts"), views=3, ref_size=1024,
+                ref_level=7, sizes=(256, 512, 1024, 2048, 4096), levels=(1, 2, 3, 4, 5, 6),
+                mesh_tols=(2.0, 1.0, 0.5, 0.25, 0.1), peer_tol=0.1, repeats=7, budget_s=4.0,
+                blender_models=("torus", "teapot"), freestyle=True, nurbs_eval=True, big_grid=5)
+
+
+# ---------------------------------------------------------------------------- timing
+@dataclass
+class Timing:
+    """Seconds per call: median, min, max over `n` calls."""
+
+    median: float
+    min: float
+    max: float
+    n: int
+
+    @classmethod
+    def of(cls, samples) -> "Timing":
+        s = list(samples)
+        if not s:
+            return cls(math.nan, math.nan, math.nan, 0)
+        return cls(statistics.median(s), min(s), max(s), len(s))
+
+
+def measure(fn, repeats: int = 5, budget_s: float = 2.0, sync=None):
+    """Time `fn()`: one warm-up call, then up to `repeats` timed calls (at least one, fewer when
+    they would exceed `budget_s`).  `sync()` (e.g. ``ctx.finish``) runs inside the timed region.
+
+    Returns (samples in seconds, result of the last call).
+    """
+    out = fn()
+    if sync:
+        sync()
+    samples = []
+    t_start = time.perf_counter()
+    for _ in range(max(1, repeats)):
+        t0 = time.perf_counter()
+        out = fn()
+        if sync:
+            sync()
+        samples.append(time.perf_counter() - t0)
+        if time.perf_counter() - t_start > budget_s:
+            break
+    return samples, out
+
+
+# ---------------------------------------------------------------------------- progress
+class Progress:
+    """A progress bar on stderr (one line per step when stderr is not a terminal)."""
+
+    def __init__(self, total: int, stream=None):
+        self.total, self.done, self.t0 = max(1, total), 0, time.perf_counter()
+        self.stream = stream or sys.stderr
+        self.tty = hasattr(self.stream, "isatty") and self.stream.isatty()
+
+    def step(self, label: str, n: int = 1) -> None:
+        self.done = min(self.total, self.done + n)
+        frac = self.done / self.total
+        bar = "#" * int(30 * frac) + "." * (30 - int(30 * frac))
+        msg = f"[{bar}] {self.done:3d}/{self.total} {time.perf_counter() - self.t0:6.1f}s {label[:60]}"
+        if self.tty:
+            self.stream.write("\r" + msg.ljust(110))
+        else:
+            self.stream.write(msg + "\n")
+        self.stream.flush()
+
+    def note(self, text: str) -> None:
+        self.stream.write(("\n" if self.tty else "") + "note: " + text + "\n")
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.tty:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+# ---------------------------------------------------------------------------- models
+@dataclass
+class Model:
+    """A benchmark model: a scene and the views it is measured from."""
+
+    name: str
+    scene: object
+    views: list = field(default_factory=list)
+
+
+def _moved(surface, scale: float, centre, offset):
+    from .nurbs import NurbsSurface
+
+    P = (surface.control_points - centre) * scale + offset
+    return NurbsSurface(surface.degree_u, surface.degree_v, surface.knots_u, surface.knots_v, P, surface.weights,
+                        where=surface.where)
+
+
+def many_parts_scene(n: int = 5):
+    """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 5 and 1024 x
+    1024, 0.1 px tessellation gives over a million triangles).  Each object is scaled to a unit
+    box; the scene is JSON-equivalent (`scene_json`)."""
+    from .loaders import load_default_scene, load_scene
+    from .scene import Material, Part, Scene
+
+    sources = [load_default_scene(), load_scene(os.path.join(DATA, "newell_teacup_schneider1990.txt")),
+               load_scene(os.path.join(DATA, "newell_teaspoon_schneider1990.txt")),
+               load_scene(os.path.join(CASES, "torus.json"))]
+    rng = np.random.default_rng(7)
+    parts = []
+    for i in range(n):
+        for j in range(n):
+            src = sources[(i * n + j) % len(sources)]
+            lo, hi = src.bounds()
+            centre = (lo + hi) / 2
+            scale = 1.0 / float(np.max(hi - lo))
+            off = np.array([1.3 * (i - (n - 1) / 2), 1.3 * (j - (n - 1) / 2), 0.0])
+            surfs = [_moved(s, scale, centre, off) for s in src.surfaces]
+            colour = tuple(float(c) for c in rng.uniform(0.3, 0.9, 3))
+            parts.append(Part(name=f"obj{i}{j}", surfaces=surfs, material=Material("matte", colour)))
+    return Scene(parts=parts, source="many-parts")
+
+
+def scene_json(scene) -> dict:
+    """A Scene as the CONTRACT section 1 object (no camera: the default three-quarter view)."""
+    parts = []
+    for p in scene.parts:
+        surfs = [{"degree_u": int(s.degree_u), "degree_v": int(s.degree_v), "knots_u": s.knots_u.tolist(),
+                  "knots_v": s.knots_v.tolist(), "control_points": s.control_points.tolist(),
+                  "weights": s.weights.tolist()} for s in p.surfaces]
+        parts.append({"name": p.name, "material": {"type": p.material.type, "color": list(p.material.color)},
+                      "surfaces": surfs})
+    return {"format": "gbuffer-npr-scene", "version": 1, "parts": parts}
+
+
+def load_model_scene(name: str, big_grid: int = 5):
+    from .loaders import load_default_scene, load_scene
+
+    if name == "teapot":
+        return load_default_scene()
+    if name in ("teacup", "teaspoon"):
+        return load_scene(os.path.join(DATA, f"newell_{name}_schneider1990.txt"))
+    if name == "torus":
+        return load_scene(os.path.join(CASES, "torus.json"))
+    if name == "many-parts":
+        return many_parts_scene(big_grid)
+    raise ValueError(f"unknown benchmark model {name!r}")
+
+
+def _rotate(v, axis, angle):
+    """Rodrigues rotation of v about the unit axis."""
+    axis = axis / np.linalg.norm(axis)
+    c, s = math.cos(angle), math.sin(angle)
+    return v * c + np.cross(axis, v) * s + axis * np.dot(axis, v) * (1 - c)
+
+
+def orbit_views(scene, n: int, size) -> list:
+    """n cameras: the default three-quarter view, then orbits of it about the scene's up axis
+    (+40 and -75 degrees, the third also 12 degrees higher), near/far fitted."""
+    from .camera import Camera
+
+    base = scene.resolved_camera(size)
+    up = np.asarray(scene.up, float)
+    eye, tgt = np.asarray(base.eye), np.asarray(base.target)
+    turns = [(0.0, 0.0), (40.0, 0.0), (-75.0, 12.0)]
+    cams = []
+    for az, el in turns[:n]:
+        d = _rotate(eye - tgt, up, math.radians(az))
+        side = np.cross(up, d)
+        if el and np.linalg.norm(side) > 0:
+            d = _rotate(d, side, -math.radians(el))
+        cam = Camera(eye=tuple(tgt + d), target=tuple(tgt), up=tuple(up), fov_y_deg=base.fov_y_deg)
+        cams.append(scene.resolved_camera(size, cam))
+    return cams
+
+
+def bench_models(plan: Plan) -> list:
+    """The plan's models with their views (cameras for the reference size)."""
+    out = []
+    for name in plan.models:
+        sc = load_model_scene(name, plan.big_grid)
+        out.append(Model(name, sc, orbit_views(sc, plan.views, (plan.ref_size, plan.ref_size))))
+    return out
+
+
+# ---------------------------------------------------------------------------- scoring
+@dataclass
+class Reference:
+    """The converged geometric lines of one view and their dense samples (reference pixels)."""
+
+    camera: object
+    gbuffer: object
+    curves: list
+    all_pts: np.ndarray
+    sil_pts: np.ndarray
+
+
+def build_reference(model: Model, plan: Plan, ctx, line_model) -> list:
+    from .compare import sample_visible
+    from .gbuffer import render_gbuffer
+    from .silhouettes import geometric_lines
+
+    S = (plan.ref_size, plan.ref_size)
+    refs = []
+    for cam in model.views:
+        gb = render_gbuffer(model.scene, cam, S, tol_px=0.1, ctx=ctx)
+        curves = geometric_lines(model.scene, cam, S, gbuffer=gb, model=line_model, polish=True, tol_px=0.001)
+        refs.append(Reference(cam, gb, curves, sample_visible(curves, S, gap=REF_GAP_PX),
+                              sample_visible(curves, S, gap=REF_GAP_PX, kinds=("silhouette",))))
+    return refs
+
+
+def mask_points(mask: np.ndarray, ref_size: int) -> np.ndarray:
+    """Edge-pixel centres of a (H, W) mask in reference pixels (square images)."""
+    r, c = np.nonzero(mask)
+    return np.stack([c + 0.5, r + 0.5], -1).astype(float) * (ref_size / mask.shape[0])
+
+
+def curve_points(curves, ref_size: int) -> np.ndarray:
+    from .compare import sample_visible
+
+    return sample_visible(curves, (ref_size, ref_size), gap=PRED_GAP_PX)
+
+
+def segment_curve(xyz_a: np.ndarray, xyz_b: np.ndarray, camera, gbuffer, size, tess_tol_px: float):
+    """Silhouette segments (world end points) as one Curve whose runs are the visible segments
+    (a hidden separator point between segments), for scoring."""
+    from .silhouettes import Curve, visible_points
+
+    n = len(xyz_a)
+    if n == 0:
+        return []
+    xyz = np.stack([xyz_a, xyz_b, (xyz_a + xyz_b) / 2], 1).reshape(-1, 3)
+    vis = visible_points(np.stack([xyz_a, xyz_b], 1).reshape(-1, 3), gbuffer, camera, tess_tol_px=tess_tol_px)
+    v = np.zeros((n, 3), bool)
+    v[:, :2] = vis.reshape(n, 2)
+    px = camera.project(xyz, size)
+    z = np.zeros((3 * n, 2))
+    return [Curve(kind="silhouette", part=1, surface=1, uv=z, xyz=xyz, px=px, visible=v.ravel())]
+
+
+def score(pred_pts: np.ndarray, ref_pts: np.ndarray) -> dict:
+    """Precision, recall, F1 at TOL_PX and precision-side distances (compare's scorer)."""
+    from .compare import _score
+
+    return _score(np.asarray(pred_pts, float).reshape(-1, 2), ref_pts, ref_pts, TOL_PX)
+
+
+def pooled(scores: list) -> dict:
+    """Mean precision / recall / F1 over views; worst p95 and max; mean of the means."""
+    if not scores:
+        return {}
+    out = {k: float(np.mean([s[k] for s in scores])) for k in ("precision", "recall", "f1", "mean_px")}
+    out.update({k: float(np.max([s[k] for s in scores])) for k in ("p95_px", "max_px")})
+    return out
+
+
+# ---------------------------------------------------------------------------- rows
+@dataclass
+class Row:
+    """One line of results.csv."""
+
+    model: str
+    method: str
+    setting: str
+    family: str  # ours | peer
+    image_size: int = 0
+    triangles: int = 0
+    nodes: int = 0
+    views: int = 0
+    repeats: int = 0
+    time_ms_median: float = math.nan
+    time_ms_min: float = math.nan
+    time_ms_max: float = math.nan
+    p95_px: float = math.nan
+    max_px: float = math.nan
+    mean_px: float = math.nan
+    precision: float = math.nan
+    recall: float = math.nan
+    f1: float = math.nan
+    scored_against: str = ""
+    note: str = ""
+
+
+def make_row(model, method, setting, family, samples, scores=None, against="all lines", **kw) -> Row:
+    t = Timing.of(samples)
+    r = Row(model, method, setting, family, time_ms_median=t.median * 1e3, time_ms_min=t.min * 1e3,
+            time_ms_max=t.max * 1e3, repeats=t.n, **kw)
+    for k, v in pooled(scores or []).items():
+        setattr(r, k, v)
+    if scores:
+        r.scored_against = against
+    return r
+
+
+# ---------------------------------------------------------------------------- our methods
+class Suite:
+    """Runs the plan: owns the GL context, renderer and results."""
+
+    def __init__(self, plan: Plan, out_dir: str, progress: Progress | None = None):
+        from .gl import create_context
+        from .render import Renderer
+
+        self.plan, self.out_dir = plan, out_dir
+        self.ctx = create_context()
+        self.renderer = Renderer(self.ctx)
+        self.rows: list[Row] = []
+        self.notes: list[str] = []
+        self.progress = progress or Progress(1)
+        self.peer_versions: dict = {}
+        self.gl_info = {k: self.ctx.info.get(k, "?") for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
+
+    def note(self, text: str) -> None:
+        self.notes.append(text)
+        self.progress.note(text)
+
+    def add(self, row: Row) -> Row:
+        self.rows.append(row)
+        return row
+
+    def time_views(self, views, per_view):
+        """per_view(k, cam) -> callable to time; returns (all samples, last results per view)."""
+        samples, results = [], []
+        for k, cam in enumerate(views):
+            s, out = measure(per_view(k, cam), self.plan.repeats, self.plan.budget_s / max(1, len(views)))
+            samples += s
+            results.append(out)
+        return samples, results
+
+    # ---- image space: G-buffer + edges (GPU and CPU), full frame, Canny
+    def image_methods(self, m: Model, refs: list) -> None:
+        from .edges import EdgeMaps, detect_edges
+
+        r, ctx, R = self.renderer, self.ctx, self.plan.ref_size
+        style = m.scene.style
+        for S in self.plan.sizes:
+            size = (S, S)
+            tris, cams = 0, []
+            for cam in m.views:
+                cams.append(r.prepare(m.scene, cam, size, tol_px=0.5))
+                tris = max(tris, r.entry.mesh.n_triangles)
+            res = {"gpu": ([], []), "cpu": ([], []), "frame": ([], []), "canny": ([], [])}
+            for k, cam in enumerate(cams):
+                r.prepare(m.scene, cam, size, tol_px=0.5)
+
+                def gpu():
+                    r.draw_gbuffer()
+                    r.draw_edges(style.crease_angle_deg)
+                    ctx.finish()
+
+                def cpu():
+                    r.draw_gbuffer()
+                    return detect_edges(r.read_gbuffer(), style.crease_angle_deg)
+
+                def frame():
+                    r.draw_frame(m.scene, cam, size, style=style)
+                    ctx.finish()
+
+                noline = replace(style, lines=())
+
+                def canny():
+                    from .bench_peers import canny_edges
+
+                    r.draw_frame(m.scene, cam, size, style=noline)
+                    return canny_edges(r.read_image())
+
+                for name, fn in (("gpu", gpu), ("cpu", cpu), ("frame", frame), ("canny", canny)):
+                    if name == "cpu" and S > 4096:
+                        continue
+                    s, out = measure(fn, self.plan.repeats, self.plan.budget_s / len(cams))
+                    if name in ("gpu", "frame"):
+                        r.draw_gbuffer()
+                        r.draw_edges(style.crease_angle_deg)
+                        out = EdgeMaps.from_bits(r.read_edge_bits()).lines
+                    elif name == "cpu":
+                        out = out.lines
+                    res[name][0].extend(s)
+                    res[name][1].append(score(mask_points(out, R), refs[k].all_pts))
+            labels = {"gpu": ("image edges (GPU)", "ours"), "cpu": ("image edges (CPU reference)", "ours"),
+                      "frame": ("full frame (GPU)", "ours"), "canny": ("Canny on shaded render", "peer")}
+            for name, (samples, scores) in res.items():
+                if samples:
+                    meth, fam = labels[name]
+                    self.add(make_row(m.name, meth, f"{S}x{S}, tess 0.5 px", fam, samples, scores,
+                                      image_size=S, triangles=tris, views=len(cams)))
+            self.progress.step(f"{m.name}: image edges {S}x{S}")
+
+    # ---- tessellation and mesh-based methods at several tolerances
+    def mesh_methods(self, m: Model, refs: list) -> dict:
+        """Tessellation, G-buffer edges at the reference size, mesh silhouettes and VTK per
+        tolerance.  Returns {tol: [mesh per view]}."""
+        from .edges import EdgeMaps
+        from .tessellate import tessellate
+
+        R, r, ctx = self.plan.ref_size, self.renderer, self.ctx
+        size = (R, R)
+        meshes = {}
+        tols = sorted(set(self.plan.mesh_tols) | {self.plan.peer_tol}, reverse=True)
+        for tol in tols:
+            samples, ms = self.time_views(m.views, lambda k, cam, tol=tol: (
+                lambda: tessellate(m.scene, cam, size, tol_px=tol)))
+            meshes[tol] = ms
+            tris = max(x.n_triangles for x in ms)
+            self.add(make_row(m.name, "tessellation", f"{tol} px", "ours", samples, image_size=R, triangles=tris,
+                              views=len(ms)))
+            # G-buffer + GPU edges on this mesh
+            gs, gsc = [], []
+            for k, cam in enumerate(m.views):
+                r.prepare(m.scene, cam, size, tol_px=tol)
+
+                def gpu():
+                    r.draw_gbuffer()
+                    r.draw_edges(m.scene.style.crease_angle_deg)
+                    ctx.finish()
+
+                s, _ = measure(gpu, self.plan.repeats, self.plan.budget_s / len(m.views))
+                gs += s
+                gsc.append(score(mask_points(EdgeMaps.from_bits(r.read_edge_bits()).lines, R), refs[k].all_pts))
+            self.add(make_row(m.name, "image edges (GPU) by mesh size", f"{R}x{R}, tess {tol} px", "ours", gs, gsc,
+                              image_size=R, triangles=tris, views=len(ms)))
+            self.mesh_silhouettes(m, refs, tol, ms)
+            self.progress.step(f"{m.name}: meshes at {tol} px")
+        return meshes
+
+    def mesh_silhouettes(self, m: Model, refs, tol, meshes) -> None:
+        """Markosian et al. 1997 silhouette edges on our tessellation (silhouettes.mesh), when that
+        module is present; and VTK's vtkPolyDataSilhouette on the same mesh."""
+        R = self.plan.ref_size
+        size = (R, R)
+        fn = _mesh_silhouette_fn()
+        tris = max(x.n_triangles for x in meshes)
+        if fn is None:
+            if not any("mesh silhouettes" in n for n in self.notes):
+                self.note("mesh silhouettes skipped: gbuffer_npr.silhouettes.mesh is not in this checkout yet")
+        else:
+            build, per_view = fn
+            samples, scores = [], []
+            for k, cam in enumerate(m.views):
+                state = build(meshes[k])
+                s, seg = measure(lambda: per_view(state, cam), self.plan.repeats,
+                                 self.plan.budget_s / len(m.views))
+                samples += s
+                a, b = seg
+                curves = segment_curve(a, b, cam, refs[k].gbuffer, size, tol + 0.1)
+                scores.append(score(curve_points(curves, R), refs[k].sil_pts))
+            self.add(make_row(m.name, "mesh silhouettes", f"tess {tol} px", "ours", samples, scores, "silhouettes",
+                              image_size=R, triangles=tris, views=len(m.views)))
+        ok, ver = self.peer("vtk")
+        if ok:
+            from .bench_peers import vtk_silhouettes
+
+            samples, scores = [], []
+            for k, cam in enumerate(m.views):
+                mesh = meshes[k]
+                pt = vtk_silhouettes(mesh.positions, mesh.triangles, [cam], size, repeats=self.plan.repeats)
+                samples += pt.times[0]
+                P, conn = pt.points[0]
+                curves = segment_curve(P[conn[:, 0]], P[conn[:, 1]], cam, refs[k].gbuffer, size, tol + 0.1)
+                scores.append(score(curve_points(curves, R), refs[k].sil_pts))
+            self.add(make_row(m.name, "VTK vtkPolyDataSilhouette", f"tess {tol} px", "peer", samples, scores,
+                              "silhouettes", image_size=R, triangles=tris, views=len(m.views), note=ver))
+
+    # ---- Srf-Node
+    def srfnode(self, m: Model, refs, line_models: dict) -> None:
+        from .silhouettes import LineModel, geometric_lines
+
+        R = self.plan.ref_size
+        size = (R, R)
+        for L in self.plan.levels:
+            t0 = time.perf_counter()
+            lm = line_models.get(L) or LineModel.build(m.scene, L)
+            build_s = time.perf_counter() - t0
+            self.add(make_row(m.name, "Srf-Node precompute", f"level {L}", "ours", [build_s], image_size=R,
+                              nodes=len(lm.srfnode.P), note="view-independent, once per model"))
+            for polish in (True, False):
+                samples, curves = self.time_views(m.views, lambda k, cam: (
+                    lambda: geometric_lines(m.scene, cam, size, polish=polish, gbuffer=refs[k].gbuffer, model=lm)))
+                scores = [score(curve_points(c, R), refs[k].all_pts) for k, c in enumerate(curves)]
+                self.add(make_row(m.name, "Srf-Node" + (" + polish" if polish else ""), f"level {L}", "ours",
+                                  samples, scores, image_size=R, nodes=len(lm.srfnode.P), views=len(m.views),
+                                  note="visibility against a given G-buffer"))
+            self.progress.step(f"{m.name}: Srf-Node level {L}")
+
+    # ---- peers on a mesh
+    def peer(self, name: str):
+        if name not in self.peer_versions:
+            from .bench_peers import available
+
+            ok, ver = available(name)
+            self.peer_versions[name] = (ok, ver)
+            if not ok:
+                self.note(f"peer {name} skipped: {ver}")
+        return self.peer_versions[name]
+
+    def peers(self, m: Model, refs, meshes) -> None:
+        R = self.plan.ref_size
+        tol = self.plan.peer_tol
+        ms = meshes[tol]
+        tris = max(x.n_triangles for x in ms)
+        ok, ver = self.peer("pyvista")
+        if ok:
+            from .bench_peers import pyvista_frames_isolated
+
+            S = R  # the same size and mesh as our headline frame
+            samples, scores = [], []
+            for k, cam in enumerate(m.views):
+                try:
+                    pt = pyvista_frames_isolated(ms[k].positions, ms[k].triangles, [cam], (S, S),
+                                                 os.path.join(self.out_dir, "pyvista"), repeats=self.plan.repeats)
+                except Exception as e:  # noqa: BLE001 - an optional peer failing is a note, not a crash
+                    self.note(f"pyvista failed: {type(e).__name__}: {e}")
+                    break
+                samples += pt.times[0]
+                mask = pt.points[0].min(axis=-1) < 60
+                scores.append(score(mask_points(mask, R), refs[k].all_pts))
+            if samples:
+                self.add(make_row(m.name, "pyvista add_silhouette", f"{S}x{S}, tess {tol} px", "peer", samples,
+                                  scores, "all lines (dark pixels)", image_size=S, triangles=tris,
+                                  views=len(m.views), note=ver))
+        self.progress.step(f"{m.name}: pyvista")
+        if m.name in self.plan.blender_models:
+            ok, ver = self.peer("blender")
+            if ok:
+                self.blender(m, refs, ms, tris, ver)
+        self.progress.step(f"{m.name}: blender")
+
+    def blender(self, m: Model, refs, ms, tris, ver) -> None:
+        from .bench_peers import blender_lines
+        from .silhouettes import Curve
+
+        R = self.plan.ref_size
+        size = (R, R)
+        modes = ("freestyle", "lineart") if self.plan.freestyle else ("lineart",)
+        if not self.plan.freestyle and not any("Freestyle" in n for n in self.notes):
+            self.note("Blender Freestyle left out of this plan (about 20 s a frame here); the full run has it")
+        # Blender gets the first view's mesh (the tessellation for that view) for all views
+        try:
+            res = blender_lines(ms[0].positions, ms[0].triangles, ms[0].normals, m.views, size,
+                                os.path.join(self.out_dir, "blender", m.name), modes, repeats=1 if
+                                self.plan.name != "full" else 2)
+        except Exception as e:  # noqa: BLE001
+            self.note(f"blender failed on {m.name}: {type(e).__name__}: {e}")
+            return
+        if "freestyle" in res:
+            pt = res["freestyle"]
+            scores = [score(mask_points(mk, R), refs[k].all_pts) for k, mk in enumerate(pt.points) if mk is not None]
+            self.add(make_row(m.name, "Blender Freestyle (Workbench)", f"{R}x{R}, tess {self.plan.peer_tol} px",
+                              "peer", sum(pt.times, []), scores, "all lines (dark pixels)", image_size=R,
+                              triangles=tris, views=len(m.views), note=ver))
+        if "lineart" in res:
+            pt = res["lineart"]
+            scores = []
+            for k, strokes in enumerate(pt.points):
+                cam = m.views[k]
+                curves = []
+                for st in strokes:
+                    xyz = np.asarray(st, float).reshape(-1, 3)
+                    if len(xyz) >= 2:
+                        curves.append(Curve("silhouette", 1, 1, np.zeros((len(xyz), 2)), xyz, cam.project(xyz, size),
+                                            np.ones(len(xyz), bool)))
+                scores.append(score(curve_points(curves, R), refs[k].all_pts))
+            self.add(make_row(m.name, "Blender Line Art", f"{R}x{R}, tess {self.plan.peer_tol} px", "peer",
+                              sum(pt.times, []), scores, "all lines (its visible strokes)", image_size=R,
+                              triangles=tris, views=len(m.views), note=ver))
+
+    def headline_frame(self, m: Model, refs) -> None:
+        """Our full frame on the peers' mesh (tessellation peer_tol) at 1024 or the pyvista size."""
+        from .edges import EdgeMaps
+
+        r, ctx, R = self.renderer, self.ctx, self.plan.ref_size
+        size = (R, R)
+        samples, scores, tris = [], [], 0
+        for k, cam in enumerate(m.views):
+            r.prepare(m.scene, cam, size, tol_px=self.plan.peer_tol)
+            tris = max(tris, r.entry.mesh.n_triangles)
+            s, _ = measure(lambda: (r.draw_frame(m.scene, cam, size), ctx.finish()), self.plan.repeats,
+                           self.plan.budget_s / len(m.views))
+            samples += s
+            scores.append(score(mask_points(EdgeMaps.from_bits(r.read_edge_bits()).lines, R), refs[k].all_pts))
+        self.add(make_row(m.name, "full frame (GPU)", f"{R}x{R}, tess {self.plan.peer_tol} px", "ours", samples,
+                          scores, image_size=R, triangles=tris, views=len(m.views)))
+
+    # ---- surface evaluation peers (benchmarks/bench_nurbs.py)
+    def nurbs_eval(self) -> None:
+        bn = _bench_nurbs()
+        if bn is None:
+            self.note("surface evaluation rows skipped: benchmarks/bench_nurbs.py not found (run from the repo)")
+            return
+        N = bn.N
+        for name, s in (("bicubic 8x8 rational", bn.bicubic_rational()), ("rational sphere", bn.sphere())):
+            (u0, u1), (v0, v1) = s.domain
+            us, vs = np.linspace(u0, u1, N), np.linspace(v0, v1, N)
+            samples, _ = measure(lambda: bn.ours(s, us, vs), self.plan.repeats, self.plan.budget_s)
+            self.add(make_row(name, "surface eval: ours", f"{N}x{N} points + normals", "ours", samples))
+            try:
+                ss = bn.splipy_surface(s)
+                samples, _ = measure(lambda: bn.run_splipy(ss, us, vs), self.plan.repeats, self.plan.budget_s)
+                self.add(make_row(name, "surface eval: splipy", f"{N}x{N} points + normals", "peer", samples))
+            except ImportError as e:
+                self.note(f"splipy skipped: {e}; install: .venv/bin/pip install splipy")
+            try:
+                g = bn.geomdl_surface(s)
+                m = 1024 if self.plan.name != "full" else 4096
+                idx = np.linspace(0, N * N - 1, m).astype(int)
+                U, V = np.meshgrid(us, vs, indexing="ij")
+                params = list(zip(U.ravel()[idx].tolist(), V.ravel()[idx].tolist()))
+                samples, _ = measure(lambda: bn.run_geomdl(g, params), max(1, self.plan.repeats // 3),
+                                     self.plan.budget_s)
+                self.add(make_row(name, "surface eval: geomdl", f"{N}x{N} points + normals", "peer",
+                                  [x * N * N / m for x in samples], note=f"timed on {m} points, scaled"))
+            except ImportError as e:
+                self.note(f"geomdl skipped: {e}; install: .venv/bin/pip install geomdl")
+        self.progress.step("surface evaluation")
+
+    def release(self) -> None:
+        self.renderer.release()
+        self.ctx.release()
+
+
+def _mesh_silhouette_fn():
+    """(build(mesh) -> state, per_view(state, camera) -> (xyz_a, xyz_b)) from
+    gbuffer_npr.silhouettes.mesh (Markosian et al. 1997), or None when it is not there."""
+    try:
+        from .silhouettes import mesh as msil
+    except ImportError:
+        return None
+    if not (hasattr(msil, "MeshEdges") and hasattr(msil, "mesh_silhouette_segments")):
+        return None
+
+    def per_view(state, cam):
+        seg = msil.mesh_silhouette_segments(state, cam)
+        return seg[:, 0], seg[:, 1]
+
+    return msil.MeshEdges.build, per_view
+
+
+def _bench_nurbs():
+    import importlib.util
+
+    path = os.path.join(REPO, "benchmarks", "bench_nurbs.py")
+    if not os.path.exists(path):
+        return None
+    spec = importlib.util.spec_from_file_location("bench_nurbs", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+# ---------------------------------------------------------------------------- machine
+def machine_info(ctx=None, peer_versions=None) -> dict:
+    """CPU, cores, GL renderer and version, library versions, thread settings."""
+    import moderngl
+
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                if line.startswith("model name"):
+                    cpu = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    info = {"cpu": cpu, "cores": os.cpu_count(), "python": platform.python_version(), "numpy": np.__version__,
+            "moderngl": moderngl.__version__, "platform": platform.platform(),
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS", "(unset)"),
+            "LP_NUM_THREADS": os.environ.get("LP_NUM_THREADS", "(unset: llvmpipe uses all cores)")}
+    if ctx is not None:
+        gl = ctx if isinstance(ctx, dict) else {k: ctx.info.get(k, "?") for k in ("GL_RENDERER", "GL_VERSION")}
+        info["gl_renderer"] = gl.get("GL_RENDERER", "?")
+        info["gl_version"] = gl.get("GL_VERSION", "?")
+    try:
+        import cv2
+
+        info["opencv"] = cv2.__version__
+    except ImportError:
+        pass
+    for name, (ok, ver) in (peer_versions or {}).items():
+        info[f"peer {name}"] = ver if ok else f"absent ({ver})"
+    return info
+
+
+# ---------------------------------------------------------------------------- analysis
+def pareto(points) -> np.ndarray:
+    """Indices of the non-dominated (error, time) points, lower is better in both, by error."""
+    pts = np.asarray(points, float)
+    ok = np.all(np.isfinite(pts), 1)
+    idx = np.nonzero(ok)[0]
+    idx = idx[np.lexsort((pts[idx, 1], pts[idx, 0]))]
+    front, best = [], math.inf
+    for i in idx:
+        if pts[i, 1] < best:
+            front.append(i)
+            best = pts[i, 1]
+    return np.array(front, int)
+
+
+def loglog_slope(x, y) -> float:
+    """Least-squares exponent b of y = a x^b."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    ok = (x > 0) & (y > 0) & np.isfinite(x) & np.isfinite(y)
+    if ok.sum() < 2 or np.ptp(np.log(x[ok])) == 0:
+        return math.nan
+    return float(np.polyfit(np.log(x[ok]), np.log(y[ok]), 1)[0])
+
+
+def _scored(rows):
+    return [r for r in rows if np.isfinite(r.p95_px) and np.isfinite(r.time_ms_median)]
+
+
+def fastest_by_level(rows, levels=ERROR_LEVELS, min_f1=MIN_F1) -> list:
+    """Per model and error level: the fastest row with p95 <= level and F1 >= min_f1, and how
+    much faster it is than the fastest row of any other method."""
+    out = []
+    for model in dict.fromkeys(r.model for r in rows):
+        cand = [r for r in _scored(rows) if r.model == model and r.f1 >= min_f1]
+        for lev in levels:
+            ok = sorted((r for r in cand if r.p95_px <= lev), key=lambda r: r.time_ms_median)
+            if not ok:
+                out.append((model, lev, None, None))
+                continue
+            best = ok[0]
+            other = next((r for r in ok if r.method != best.method), None)
+            out.append((model, lev, best, other))
+    return out
+
+
+def headline(rows, model="torus") -> list:
+    """(label, our row, peer row, ratio peer/ours, target) for the issue's targets."""
+    def find(method, pred=lambda r: True):
+        c = [r for r in rows if r.model == model and r.method == method and pred(r)]
+        return min(c, key=lambda r: r.time_ms_median) if c else None
+
+    tris = max((r.triangles for r in rows if r.model == model and r.method.startswith("Blender")), default=None)
+    frame = find("full frame (GPU)", lambda r: "tess" in r.setting and (tris is None or r.triangles == tris)
+                 and r.setting.startswith(f"{r.image_size}x"))
+    frame = frame or find("full frame (GPU)")
+    out = []
+    for peer, target in (("Blender Freestyle (Workbench)", 150), ("Blender Line Art", 7),
+                         ("pyvista add_silhouette", 4)):
+        p = find(peer)
+        f = frame
+        if p is not None and peer.startswith("pyvista"):
+            f = find("full frame (GPU)", lambda r: r.image_size == p.image_size) or frame
+        out.append(("full frame", f, p, (p.time_ms_median / f.time_ms_median) if (p and f) else None, target))
+    for r_vtk in sorted((r for r in rows if r.model == model and r.method == "VTK vtkPolyDataSilhouette"),
+                        key=lambda r: -r.triangles)[:1]:
+        ours = find("mesh silhouettes", lambda r: r.setting == r_vtk.setting)
+        out.append(("mesh silhouettes", ours, r_vtk,
+                    (r_vtk.time_ms_median / ours.time_ms_median) if ours else None, 10))
+    return out
+
+
+# ---------------------------------------------------------------------------- output
+def _fmt(x, nd=2):
+    if isinstance(x, float):
+        if not np.isfinite(x):
+            return ""
+        return f"{x:.{nd}f}" if abs(x) < 1e5 else f"{x:.3g}"
+    return str(x)
+
+
+def rows_csv(rows, machine: dict) -> str:
+    names = [f.name for f in fields(Row)]
+    buf = io.StringIO()
+    w = csv.writer(buf)
+    w.writerow(names + ["machine"])
+    mline = f"{machine.get('cpu')} x{machine.get('cores')}; {machine.get('gl_renderer', '')}"
+    for r in rows:
+        w.writerow([_fmt(getattr(r, n), 4) if isinstance(getattr(r, n), float) else getattr(r, n) for n in names]
+                   + [mline])
+    return buf.getvalue()
+
+
+def report_md(rows, machine, plan: Plan, notes, plots, wall_s: float) -> str:
+    L = [f"# gbuffer-npr bench ({plan.name} run)", ""]
+    L.append(f"Run took {wall_s:.0f} s. Regenerate: `OPENBLAS_NUM_THREADS=1 gbuffer-npr bench --out DIR`"
+             + (" --quick" if plan.name == "quick" else "") + ".")
+    L += ["", "## Machine", ""]
+    L += [f"- {k}: {v}" for k, v in machine.items()]
+    L.append("- GPU: none in this run (no lent device): every GL row ran on Mesa's llvmpipe (CPU rasteriser); "
+             "there are no GPU-device rows.")
+    L += ["", "## How it is measured", "",
+          f"- Time per view: median (min, max) over {plan.views} view(s) x up to {plan.repeats} repeats after a "
+          "warm-up; GL work ends with ctx.finish(); numpy single-threaded (OPENBLAS_NUM_THREADS=1).",
+          f"- Error: against converged Srf-Node lines (level {plan.ref_level}, polish 0.001 px, visibility on a "
+          f"0.1 px G-buffer) in pixels of a {plan.ref_size} x {plan.ref_size} image; precision / recall / F1 at "
+          f"{TOL_PX} px, p95 and max = distance from a method's line points to the reference (worst view).",
+          "- Image methods are scored by their edge-pixel centres scaled to the reference size (a 256 image "
+          "cannot be better than its pixels); curve methods by points 0.25 px apart on their visible runs. "
+          "Mesh silhouettes and VTK find silhouettes only and are scored against the reference silhouettes.",
+          "- Srf-Node per view = silhouettes + boundaries/creases + visibility against a given G-buffer; its "
+          "view-independent precompute and the tessellation are rows of their own. Peers get our tessellation "
+          "(Blender: a PLY of it), timed inside the tool (Blender: perf_counter around render / depsgraph update).",
+          ""]
+    if notes:
+        L += ["## Notes", ""] + [f"- {n}" for n in dict.fromkeys(notes)] + [""]
+    hl = headline(rows)
+    if hl:
+        L += ["## Headline: torus (same mesh, same size, same run)", "",
+              "| ours | ours ms | peer | peer ms | peer / ours | target | met |", "|---|---:|---|---:|---:|---:|---|"]
+        for label, o, p, ratio, target in hl:
+            if p is None:
+                continue
+            L.append(f"| {label} ({o.setting if o else '-'}, {o.triangles if o else '-'} tris) | "
+                     f"{_fmt(o.time_ms_median) if o else '-'} | {p.method} ({p.setting}) | {_fmt(p.time_ms_median)} | "
+                     f"{_fmt(ratio, 1) + 'x' if ratio else '-'} | {target}x | "
+                     f"{'yes' if ratio and ratio >= target else 'no'} |")
+        L.append("")
+    L += ["## Fastest method per error level", "",
+          f"Rows with p95 error at most the level (px at {plan.ref_size}) and F1 >= {MIN_F1}; 'by' = the fastest "
+          "other method at that level divided by the fastest.", "",
+          "| model | p95 <= px | fastest | setting | ms | next other method | ms | by |", "|---|---:|---|---|---:|---|---:|---:|"]
+    for model, lev, best, other in fastest_by_level(rows):
+        if best is None:
+            L.append(f"| {model} | {lev:g} | (none) | | | | | |")
+            continue
+        L.append(f"| {model} | {lev:g} | {best.method} | {best.setting} | {_fmt(best.time_ms_median)} | "
+                 f"{other.method if other else '-'} | {_fmt(other.time_ms_median) if other else ''} | "
+                 f"{_fmt(other.time_ms_median / best.time_ms_median, 1) + 'x' if other else ''} |")
+    L.append("")
+    if plots:
+        L += ["## Plots", ""] + [f"![{name}]({name})" for name in plots] + [""]
+    L += ["## All rows", "", "| model | method | setting | size | tris | nodes | ms median | min | max | p95 px | "
+          "max px | P | R | F1 |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    for r in rows:
+        L.append(f"| {r.model} | {r.method} | {r.setting} | {r.image_size or ''} | {r.triangles or ''} | "
+                 f"{r.nodes or ''} | {_fmt(r.time_ms_median)} | {_fmt(r.time_ms_min)} | {_fmt(r.time_ms_max)} | "
+                 f"{_fmt(r.p95_px)} | {_fmt(r.max_px)} | {_fmt(r.precision, 3)} | {_fmt(r.recall, 3)} | "
+                 f"{_fmt(r.f1, 3)} |")
+    return "\n".join(L) + "\n"
+
+
+def _save_fig(fig, path):
+    from .io import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110, bbox_inches="tight")
+    atomic_write_bytes(path, buf.getvalue())
+
+
+def plot_time_vs_error(rows, path, ref_size) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    models = [m for m in dict.fromkeys(r.model for r in _scored(rows))]
+    if not models:
+        return False
+    n = len(models)
+    cols = min(3, n)
+    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5.2 * cols, 4.2 * ((n + cols - 1) // cols)),
+                             squeeze=False)
+    for ax, model in zip(axes.ravel(), models):
+        rs = [r for r in _scored(rows) if r.model == model and r.method != "image edges (GPU) by mesh size"]
+        for meth in dict.fromkeys(r.method for r in rs):
+            mr = sorted((r for r in rs if r.method == meth), key=lambda r: r.p95_px)
+            ax.plot([max(r.p95_px, 1e-3) for r in mr], [r.time_ms_median for r in mr], "o-" if mr[0].family == "ours"
+                    else "s--", ms=4, lw=1, label=meth)
+        pts = [(max(r.p95_px, 1e-3), r.time_ms_median) for r in rs]
+        fr = pareto(pts)
+        if len(fr):
+            P = np.asarray(pts)[fr]
+            ax.step(P[:, 0], P[:, 1], where="post", color="k", lw=2.2, alpha=0.35, label="Pareto front")
+            ax.plot(P[:, 0], P[:, 1], "k*", ms=9)
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel(f"p95 error (px at {ref_size})")
+        ax.set_ylabel("time per view (ms)")
+        ax.set_title(model)
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=6)
+    for ax in axes.ravel()[n:]:
+        ax.axis("off")
+    _save_fig(fig, path)
+    plt.close(fig)
+    return True
+
+
+def plot_time_vs_size(rows, path) -> bool:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    meths = ("image edges (GPU)", "image edges (CPU reference)", "full frame (GPU)", "Canny on shaded render")
+    rs = [r for r in rows if r.method in meths and "tess 0.5" in r.setting]
+    if not rs:
+        return False
+    fig, ax = plt.subplots(figsize=(7, 5))
+    for model in dict.fromkeys(r.model for r in rs):
+        for meth in meths:
+            mr = sorted((r for r in rs if r.model == model and r.method == meth), key=lambda r: r.image_size)
+            if len(mr) < 1:
+                continue
+            b = loglog_slope([r.image_size ** 2 for r in mr], [r.time_ms_median for r in mr])
+            ax.plot([r.image_size for r in mr], [r.time_ms_median for r in mr], "o-", ms=4, lw=1,
+                    label=f"{model}: {meth} (time ~ pixels^{b:.2f})")
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ax.set_xlabel("image size (square, px)")
+    ax.set_ylabel("time per view (ms)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6)
+    _save_fig(fig, path)
+    plt.close(fig)
+    return True
+
+
+def plot_time_vs_model_size(rows, path) -> tuple[bool, dict]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    series = {"image edges (GPU) by mesh size": "triangles", "mesh silhouettes": "triangles",
+              "VTK vtkPolyDataSilhouette": "triangles", "tessellation": "triangles", "Srf-Node + polish": "nodes"}
+    fig, ax = plt.subplots(figsize=(7, 5))
+    slopes = {}
+    for meth, key in series.items():
+        mr = sorted((r for r in rows if r.method == meth and getattr(r, key) > 0), key=lambda r: getattr(r, key))
+        if len(mr) < 2:
+            continue
+        x = [getattr(r, key) for r in mr]
+        y = [r.time_ms_median for r in mr]
+        b = loglog_slope(x, y)
+        slopes[meth] = b
+        ax.plot(x, y, "o", ms=4, label=f"{meth} vs {key}: exponent {b:.2f}")
+        if np.isfinite(b):
+            xs = np.geomspace(min(x), max(x), 10)
+            a = np.exp(np.mean(np.log(y) - b * np.log(x)))
+            ax.plot(xs, a * xs ** b, "-", lw=0.8, color=ax.lines[-1].get_color())
+    if not slopes:
+        plt.close(fig)
+        return False, slopes
+    ax.set_xscale("log")
+    ax.set_yscale("log")
+    ax.set_xlabel("model size (triangles, or Srf-Node nodes)")
+    ax.set_ylabel("time per view (ms)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=6)
+    _save_fig(fig, path)
+    plt.close(fig)
+    return True, slopes
+
+
+# ---------------------------------------------------------------------------- driver
+def _steps(plan: Plan) -> int:
+    per_model = len(plan.sizes) + len(set(plan.mesh_tols) | {plan.peer_tol}) + len(plan.levels) + 3
+    return len(plan.models) * per_model + (1 if plan.nurbs_eval else 0) + 1
+
+
+def run_suite(plan: Plan, out_dir: str, progress: Progress | None = None) -> tuple[list, dict, list]:
+    """Measure everything in `plan`; returns (rows, machine info, notes)."""
+    from .silhouettes import LineModel
+
+    progress = progress or Progress(_steps(plan))
+    suite = Suite(plan, out_dir, progress)
+    try:
+        for name in ("vtk", "pyvista", "blender", "canny"):
+            suite.peer(name)
+        models = bench_models(plan)
+        for m in models:
+            if m.name == "many-parts":
+                from .io import write_json
+
+                write_json(os.path.join(out_dir, "many_parts.json"), scene_json(m.scene))
+            t0 = time.perf_counter()
+            ref_model = LineModel.build(m.scene, plan.ref_level)
+            refs = build_reference(m, plan, suite.ctx, ref_model)
+            suite.add(make_row(m.name, "reference (Srf-Node converged)", f"level {plan.ref_level}, polish 0.001 px",
+                               "ours", [time.perf_counter() - t0], image_size=plan.ref_size,
+                               nodes=len(ref_model.srfnode.P), note="build + all views, not a method"))
+            progress.step(f"{m.name}: reference")
+            line_models = {plan.ref_level: ref_model}
+            if m.name != "many-parts":
+                suite.image_methods(m, refs)
+            meshes = suite.mesh_methods(m, refs)
+            suite.srfnode(m, refs, line_models)
+            suite.headline_frame(m, refs)
+            suite.peers(m, refs, meshes)
+            del meshes, refs
+        if plan.nurbs_eval:
+            suite.nurbs_eval()
+        machine = machine_info(suite.gl_info, suite.peer_versions)
+        return suite.rows, machine, suite.notes
+    finally:
+        suite.release()
+
+
+def write_report(rows, machine, notes, plan: Plan, out_dir: str, wall_s: float) -> list:
+    """results.csv, results.json, report.md and the plots; returns the written file names."""
+    from .io import write_json, write_text
+
+    os.makedirs(out_dir, exist_ok=True)
+    plots = []
+    if plot_time_vs_error(rows, os.path.join(out_dir, "time_vs_error.png"), plan.ref_size):
+        plots.append("time_vs_error.png")
+    if plot_time_vs_size(rows, os.path.join(out_dir, "time_vs_image_size.png")):
+        plots.append("time_vs_image_size.png")
+    ok, slopes = plot_time_vs_model_size(rows, os.path.join(out_dir, "time_vs_model_size.png"))
+    if ok:
+        plots.append("time_vs_model_size.png")
+        notes = list(notes) + ["fitted log-log exponents (time ~ size^b): " +
+                               ", ".join(f"{k} b = {v:.2f}" for k, v in slopes.items())]
+    write_text(os.path.join(out_dir, "results.csv"), rows_csv(rows, machine))
+    write_json(os.path.join(out_dir, "results.json"),
+               {"plan": plan.name, "machine": machine, "notes": notes,
+                "rows": [{f.name: getattr(r, f.name) for f in fields(Row)} for r in rows]})
+    write_text(os.path.join(out_dir, "report.md"), report_md(rows, machine, plan, notes, plots, wall_s))
+    return ["results.csv", "results.json", "report.md", *plots]
+
+
+def run_bench(args) -> int:
+    """`gbuffer-npr bench [--quick | --smoke] [--out DIR]`: run the suite, write the report.
+
+    Re-executes the CLI with OPENBLAS_NUM_THREADS=1 when it is not set (numpy reads it at import).
+    """
+    if os.environ.get("OPENBLAS_NUM_THREADS") != "1" and os.path.basename(sys.argv[0]) in (
+            "gbuffer-npr", "__main__.py") and "bench" in sys.argv:
+        env = dict(os.environ, OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1")
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os.execve(sys.executable, [sys.executable, "-m", "gbuffer_npr", *sys.argv[1:]], env)
+    plan = plan_for(quick=bool(getattr(args, "quick", False)), smoke=bool(getattr(args, "smoke", False)))
+    out_dir = getattr(args, "out", None) or "bench-out"
+    os.makedirs(out_dir, exist_ok=True)
+    t0 = time.perf_counter()
+    progress = Progress(_steps(plan))
+    rows, machine, notes = run_suite(plan, out_dir, progress)
+    progress.close()
+    files = write_report(rows, machine, notes, plan, out_dir, time.perf_counter() - t0)
+    print(f"bench ({plan.name}): {len(rows)} rows in {time.perf_counter() - t0:.0f} s; wrote "
+          + ", ".join(os.path.join(out_dir, f) for f in files))
+    return 0
