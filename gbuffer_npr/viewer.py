@@ -798,7 +798,8 @@ class Viewer:
         while not self.window.should_close:
             if frames is not None and i >= frames:
                 break
-            if frames is None and not self._dirty and not self.tess.pending and self._overlay_future is None:
+            idle = not (self._dirty or self.tess.pending or self._overlay_future is not None or by_frame)
+            if frames is None and idle:
                 self.window.poll(wait_s=0.5)
                 if not self._dirty:
                     self._last_t = None  # an idle pause is not a slow frame

@@ -124,7 +124,9 @@ def test_orbit_lines_coherent_frame_to_frame(orbit_run):
 
 @needs_xvfb
 def test_scripted_keys_toggle_lines_and_escape_exits_cleanly(tmp_path):
-    p = run_view(tmp_path, "--frames", "100", "--line-width", str(LINE_WIDTH), "--keys", "1:l,2:l,3:escape",
+    # the interactive loop (no --frames): keys at frames 1..3, then escape closes the window
+    p = run_view(tmp_path, "--line-width", str(LINE_WIDTH), "--keys", "1:l,2:l,2:m,2:v,3:escape",
+                 "--view-file", str(tmp_path / "view.json"),
                  "--screenshot", str(tmp_path / "k_{frame}.png"), "--stats", str(tmp_path / "stats.json"))
     assert p.returncode == 0, p.stderr
     assert "Traceback" not in p.stderr
@@ -134,6 +136,11 @@ def test_scripted_keys_toggle_lines_and_escape_exits_cleanly(tmp_path):
     on, off, again = (int(line_mask(f).sum()) for f in frames)
     assert on > 400 and again > 400 and off == 0
     np.testing.assert_array_equal(frames[0], frames[2])
+    # m switched to "move viewpoint": the light is now fixed in the scene, pointing where it did
+    saved = load_scene(str(tmp_path / "view.json"))
+    assert saved.light.space == "world"
+    np.testing.assert_allclose(saved.light.view_direction(saved.camera), np.array([1.0, 1.0, 0.0]) / np.sqrt(2),
+                               atol=1e-12)
     # with lines off the window shows what `render --lines ''` shows
     scene = load_default_scene()
     from dataclasses import replace
