@@ -17,6 +17,8 @@ from .gl import load_program
 from .scene import Light, Scene, Style
 from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
 
+TILE = 8  # block size of the composite's line-search early out
+
 
 @dataclass
 class _MeshEntry:
@@ -68,6 +70,9 @@ class Renderer:
         self._out_fbo = None
         self._out_tex = None
         self._tables = None
+        self._tile_progs: dict = {}
+        self._tiles_tex = None
+        self._tiles_fbo = None
         self.scene: Scene | None = None
         self.entry: _MeshEntry | None = None
         self.camera: Camera | None = None
@@ -162,7 +167,7 @@ class Renderer:
         prog = self._comp_progs.get(radius)
         if prog is None:
             prog = self._comp_progs[radius] = load_program(self.ctx, "fullscreen.vert", "composite.frag",
-                                                           {"LINE_RADIUS": radius})
+                                                           {"LINE_RADIUS": radius, "TILE": TILE})
         return prog
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
@@ -200,8 +205,11 @@ class Renderer:
         W, H = self.size
         widths, white = line_widths(style, H)
         radius = max(1, int(math.ceil(0.5 * float(widths.max()) + 0.5)))
+        self._draw_tiles(radius)
         prog = self._composite_program(radius)
         self._bind_gbuffer(prog)
+        self._tiles_tex.use(8)
+        prog["u_tiles"].value = 8
         lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
@@ -237,14 +245,42 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
 
+    def _draw_tiles(self, radius: int) -> None:
+        """Flag the TILE x TILE blocks with an edge pixel within `radius` (the composite's early out)."""
+        ctx = self.ctx
+        W, H = self.size
+        ts = ((W + TILE - 1) // TILE, (H + TILE - 1) // TILE)
+        if self._tiles_tex is None or self._tiles_tex.size != ts:
+            for o in (self._tiles_fbo, self._tiles_tex):
+                if o is not None:
+                    o.release()
+            self._tiles_tex = ctx.texture(ts, 1, dtype="u1")
+            self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._tiles_fbo = ctx.framebuffer(color_attachments=[self._tiles_tex])
+        prog = self._tile_progs.get(radius)
+        if prog is None:
+            prog = self._tile_progs[radius] = load_program(ctx, "fullscreen.vert", "line_tiles.frag",
+                                                           {"LINE_RADIUS": radius, "TILE": TILE})
+        self._edges_tex.use(5)
+        prog["u_edges"].value = 5
+        prog["u_size"].value = (W, H)
+        self._tiles_fbo.use()
+        ctx.viewport = (0, 0, ts[0], ts[1])
+        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+
     def _zrange(self) -> tuple:
         """View depth range of the mesh (for the depth line weight), float64 then to float."""
-        mesh = self.entry.mesh
-        if mesh.n_triangles == 0:
+        e = self.entry
+        if getattr(e, "_zr_camera", None) == self.camera:
+            return e.zrange
+        if e.mesh.n_triangles == 0:
             return (0.0, 1.0)
-        z = -self.camera.to_view(mesh.positions)[:, 2]
+        z = -self.camera.to_view(e.mesh.positions)[:, 2]
         z = z[z > 0]
-        return (float(z.min()), float(z.max())) if len(z) else (0.0, 1.0)
+        e.zrange = (float(z.min()), float(z.max())) if len(z) else (0.0, 1.0)
+        e._zr_camera = self.camera
+        return e.zrange
 
     def read_image(self) -> np.ndarray:
         """The composite as (H, W, 3) uint8, row 0 at the top."""
@@ -272,6 +308,7 @@ class Renderer:
 
     def release(self) -> None:
         for o in (self._edges_fbo, self._edges_tex, self._out_fbo, self._out_tex, *(self._tables or ()),
+                  self._tiles_fbo, self._tiles_tex, *self._tile_progs.values(),
                   *self._quads.values(), *self._comp_progs.values(), self.edge_prog):
             if o is not None:
                 o.release()

@@ -26,6 +26,11 @@ uniform vec3 u_kind_white;      // 1 where that kind is drawn white
 uniform bool u_depth_weight;    // width tapers with depth from 1 to u_thin at u_zrange
 uniform float u_thin;
 uniform vec2 u_zrange;
+uniform usampler2D u_tiles;     // 1 where a line lies near this TILE x TILE block
+
+#ifndef TILE
+#define TILE 8
+#endif
 
 out vec4 o_color;
 
@@ -74,6 +79,7 @@ void main() {
     vec3 c = part == 0u ? u_background : shade(p, part);
     // lines: coverage of a disc of the line's width around every marked pixel centre
     float black = 0.0, white = 0.0;
+    if (texelFetch(u_tiles, p / TILE, 0).r == 0u) { o_color = vec4(c, 1.0); return; }
     for (int dy = -LINE_RADIUS; dy <= LINE_RADIUS; ++dy) {
         for (int dx = -LINE_RADIUS; dx <= LINE_RADIUS; ++dx) {
             ivec2 q = p + ivec2(dx, dy);

@@ -10,23 +10,24 @@ uniform bool u_subpixel;
 
 layout(location = 0) out uint o_bits;
 
-struct Px { bool fg; float w; float z; float g2; };
+struct Px { bool fg; float w; float z; float g2; vec3 n; uint id; };
 
 Px load(ivec2 p) {
     Px r;
-    uint id = part_at(p);
-    r.fg = id != 0u;
+    r.id = part_at(p);
+    r.fg = r.id != 0u;
     r.z = r.fg ? depth_at(p) : 0.0;
     r.w = r.fg ? (u_ortho ? r.z : 1.0 / r.z) : 0.0;
-    float g = r.fg ? max(dot(normal_at(p), view_dir(p)), 0.0) : 0.0;
+    r.n = r.fg ? normal_at(p) : vec3(0.0);
+    float g = r.fg ? max(dot(r.n, view_dir(p)), 0.0) : 0.0;
     r.g2 = g * g;
     return r;
 }
 
-// bits for pixel p (want_p) or q of the pair (p, q = p + dir); m = p - dir, q2 = q + dir
-uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
-    if (!inside(pp) || !inside(pp + dir)) return 0u;   // the image border is no edge
-    Px m = load(pp - dir), p = load(pp), q = load(pp + dir), q2 = load(pp + 2 * dir);
+// bits for pixel p (want_p) or q of the pair (p, q) with outer neighbours m (before p) and q2
+// (after q); `valid` false when p or q lies outside the image (the border is no edge)
+uint pair_bits(Px m, Px p, Px q, Px q2, bool valid, bool want_p) {
+    if (!valid) return 0u;
     float d = q.w - p.w;
     float eL = m.fg ? abs(d - (p.w - m.w)) : abs(d);
     float eR = q2.fg ? abs(d - (q2.w - q.w)) : abs(d);
@@ -47,7 +48,6 @@ uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
     uint bits = 0u;
     if (disc && (mine_near != shift)) bits |= 1u;
     if (both && !jump) {
-        ivec2 a = pp, b = pp + dir;
         // two sheets meeting: the pixel nearer the crossing of both sides' extrapolated w
         bool side_p = p_near;
         if (u_subpixel) {
@@ -56,8 +56,8 @@ uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
             if (m.fg && q2.fg && f_p * f_q < 0.0) side_p = abs(f_p) <= abs(f_q);
         }
         if (want_p == side_p) {
-            if (dot(normal_at(a), normal_at(b)) < u_cos_crease) bits |= 2u;
-            if (part_at(a) != part_at(b)) bits |= 4u;
+            if (dot(p.n, q.n) < u_cos_crease) bits |= 2u;
+            if (p.id != q.id) bits |= 4u;
         }
     }
     return bits;
@@ -65,9 +65,17 @@ uint pair_bits(ivec2 pp, ivec2 dir, bool want_p) {
 
 void main() {
     ivec2 x = ivec2(gl_FragCoord.xy);
+    // a cross-shaped stencil, each pixel loaded once
+    Px c = load(x);
     // CPU pairs: horizontal (c, c+1); vertical (row r, row r+1) top-down = GL (y, y-1)
     const ivec2 H = ivec2(1, 0), V = ivec2(0, -1);
-    uint bits = pair_bits(x, H, true) | pair_bits(x - H, H, false)
-              | pair_bits(x, V, true) | pair_bits(x - V, V, false);
+    Px h_1 = load(x - H), h1 = load(x + H), v_1 = load(x - V), v1 = load(x + V);
+    // every pair holds this pixel and a neighbour: all background, nothing to mark
+    if (!(c.fg || h_1.fg || h1.fg || v_1.fg || v1.fg)) { o_bits = 0u; return; }
+    Px h_2 = load(x - 2 * H), h2 = load(x + 2 * H), v_2 = load(x - 2 * V), v2 = load(x + 2 * V);
+    uint bits = pair_bits(h_1, c, h1, h2, inside(x + H), true)
+              | pair_bits(h_2, h_1, c, h1, inside(x - H), false)
+              | pair_bits(v_1, c, v1, v2, inside(x + V), true)
+              | pair_bits(v_2, v_1, c, v1, inside(x - V), false);
     o_bits = bits;
 }

@@ -1,0 +1,23 @@
+#version 430
+// One fragment per TILE x TILE block: 1 where an edge pixel lies within LINE_RADIUS of the block,
+// so the composite skips the line search everywhere else.
+#ifndef TILE
+#define TILE 8
+#endif
+#ifndef LINE_RADIUS
+#define LINE_RADIUS 2
+#endif
+uniform usampler2D u_edges;
+uniform ivec2 u_size;
+layout(location = 0) out uint o_any;
+
+void main() {
+    ivec2 t = ivec2(gl_FragCoord.xy);
+    ivec2 lo = max(t * TILE - LINE_RADIUS, ivec2(0));
+    ivec2 hi = min(t * TILE + TILE + LINE_RADIUS, u_size) - 1;
+    uint any_bits = 0u;
+    for (int y = lo.y; y <= hi.y; ++y)
+        for (int x = lo.x; x <= hi.x; ++x)
+            any_bits |= texelFetch(u_edges, ivec2(x, y), 0).r;
+    o_any = any_bits != 0u ? 1u : 0u;
+}
