@@ -15,10 +15,10 @@ import os
 
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import argparse  # noqa: E402
-import csv  # noqa: E402
-import statistics  # noqa: E402
-import time  # noqa: E402
+import argparse
+import csv
+import statistics
+import time
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "gbuffer_npr", "data")
 SHARED = "/work/shared/data"
@@ -68,7 +68,7 @@ def bench(ctx, scene, size, repeat):
         rows["frame"].append(g + e + c)
         rows["readback"].append(timed(r.read_image)[0])
         gb = r.read_gbuffer()
-        rows["edges_cpu"].append(timed(lambda: detect_edges(gb, scene.style.crease_angle_deg))[0])
+        rows["edges_cpu"].append(timed(lambda gb=gb: detect_edges(gb, scene.style.crease_angle_deg))[0])
     n_tri = r.entry.mesh.n_triangles
     r.release()
     return {k: statistics.median(v) for k, v in rows.items()}, n_tri

@@ -60,7 +60,7 @@ class EdgeMaps:
                 "template": self.template}
 
     @classmethod
-    def from_bits(cls, bits: np.ndarray, template: np.ndarray | None = None) -> "EdgeMaps":
+    def from_bits(cls, bits: np.ndarray, template: np.ndarray | None = None) -> EdgeMaps:
         contour = (bits & BIT_CONTOUR) > 0
         crease = (bits & BIT_CREASE) > 0
         part = (bits & BIT_PART) > 0
@@ -167,9 +167,9 @@ def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float =
     fgp, wp, zp, g2p, idp, npd = pad(fg, False), pad(w, 0), pad(z, 0), pad(g2, 0), pad(ids, 0), pad(n, 0)
 
     for axis in (1, 0):  # horizontal pairs (p, q) = ((r, c), (r, c+1)); vertical ((r, c), (r+1, c))
-        def sh(a, k):  # a shifted so that index [r, c] holds a at pixel p + k along the axis
+        def sh(a, k, axis=axis):  # a shifted so that index [r, c] holds a at pixel p + k along the axis
             if axis == 1:
-                return a[P:P + H, P + k:P + k + W - 1] if k >= 0 else a[P:P + H, P + k:P + k + W - 1]
+                return a[P:P + H, P + k:P + k + W - 1]
             return a[P + k:P + k + H - 1, P:P + W]
 
         fm, f0, f1, f2 = sh(fgp, -1), sh(fgp, 0), sh(fgp, 1), sh(fgp, 2)

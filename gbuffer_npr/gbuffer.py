@@ -15,7 +15,6 @@ import moderngl
 import numpy as np
 
 from .camera import Camera
-from .errors import GLError
 from .gl import RawGL, load_program
 
 #: keys of the `gbuffer` command's npz (CONTRACT section 3)
@@ -244,8 +243,6 @@ def render_gbuffer(scene, camera: Camera | None = None, size=(1024, 1024), tol_p
         gb = gp.read()
         gp.release()
         return gb
-    except GLError:
-        raise
     finally:
         if own:
             ctx.release()

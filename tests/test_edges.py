@@ -3,14 +3,14 @@ from __future__ import annotations
 
 import json
 
+import analytic as A
 import numpy as np
 import pytest
+from hard_cases.scenes import scene_of, sphere, torus
 
-import analytic as A
 from gbuffer_npr import Camera, load_scene
 from gbuffer_npr.edges import detect_edges, edges_for_scene
 from gbuffer_npr.render import Renderer
-from hard_cases.scenes import scene_of, sphere, torus
 
 CASES = "/work/shared/cases"
 SIZE = (320, 256)
@@ -25,7 +25,7 @@ def renderer(gl_ctx):
 
 
 def gbuffer_of(renderer, scene, camera, size=SIZE, tol_px=0.1):
-    cam = renderer.prepare(scene, camera, size, tol_px)
+    renderer.prepare(scene, camera, size, tol_px)
     renderer.draw_gbuffer()
     return renderer.read_gbuffer()
 

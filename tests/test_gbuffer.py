@@ -1,16 +1,16 @@
 """The G-buffer pass against analytic depth and ids, depth precision, and real Newell models."""
 from __future__ import annotations
 
+import analytic as A
 import numpy as np
 import pytest
+from hard_cases.scenes import plane, scene_of, sphere
 from scipy import ndimage
 
-import analytic as A
 from gbuffer_npr import Camera, load_scene
 from gbuffer_npr.edges import detect_edges
 from gbuffer_npr.gbuffer import CONTRACT_KEYS, GBufferPass, render_gbuffer
 from gbuffer_npr.tessellate import tessellate
-from hard_cases.scenes import plane, scene_of, sphere
 
 DATA = "/work/shared/data"
 
@@ -44,7 +44,6 @@ def test_sphere_depth_normals_ids_against_analytic(gl_ctx, cam):
     assert np.abs(np.linalg.norm(n, axis=-1) - 1).max() < 1e-5
     assert np.all(np.isinf(gb.depth[~fg])) and np.all(gb.normal[~fg] == 0) and np.all(gb.surface[~fg] == 0)
     # normals: the analytic sphere normal in view space, turned toward the eye
-    W, H = size
     r, c = np.nonzero(inside)
     o, d = gb.camera.rays(c + 0.5, r + 0.5, size)
     X = o + A.ray_sphere(o, d, (0, 0, 0), 1.0)[:, None] * d
@@ -135,7 +134,7 @@ def test_teapot_lid_knob_has_no_false_line(gl_ctx):
     sc = load_scene(f"{DATA}/newell_teapot_schneider1990.txt")
     size = (512, 512)
     mesh_scene = sc
-    lo, hi = sc.bounds()
+    hi = sc.bounds()[1]
     top = np.array([0.0, 0.0, hi[2]])  # the knob's top point (Z up, on the axis)
     cam = Camera(eye=(2.0, -2.5, hi[2] + 2.0), target=(0.0, 0.0, hi[2] - 0.3), fov_y_deg=20)
     gb = render_gbuffer(mesh_scene, cam, size, ctx=gl_ctx)

@@ -106,7 +106,7 @@ def test_cli_bad_input_exits_2_and_keeps_out(tmp_path, command, ext):
         assert r.returncode == 2, (args, r.stderr)
         assert len(r.stderr.strip().splitlines()) == 1 and "Traceback" not in r.stderr
         assert out.read_bytes() == b"precious"
-    assert os.listdir(tmp_path) == sorted(os.listdir(tmp_path)) or True
+    assert not [f for f in os.listdir(tmp_path) if f.startswith(".tmp-")]  # no temporary left behind
 
 
 def test_renderer_draws_into_a_given_framebuffer(gl_ctx):
