@@ -48,6 +48,8 @@ REF_GAP_PX = 0.05  # reference sampling step
 PRED_GAP_PX = 0.25  # sampling step along predicted curves (REFERENCE: <= 0.25 px)
 ERROR_LEVELS = (8.0, 4.0, 2.0, 1.0, 0.5, 0.25, 0.1)  # p95 px for the fastest-method table
 MIN_F1 = 0.9  # a row counts at an error level only with F1 at least this
+ALL, SIL = "all lines", "silhouettes only"  # what a row is scored against
+HEADLINE = "on the peers' mesh"
 
 
 # ---------------------------------------------------------------------------- the plan
@@ -70,6 +72,14 @@ class Plan:
     freestyle: bool
     nurbs_eval: bool
     big_grid: int  # the many-parts scene is big_grid x big_grid objects
+    big_levels: tuple = ()  # Srf-Node levels on the many-parts scene (its precompute is slow)
+    big_ref_level: int = 6  # objects span ~1/6 of the image: level 6 there is finer than 7 on one object
+
+    def levels_for(self, model: str) -> tuple:
+        return self.big_levels if model == "many-parts" else self.levels
+
+    def ref_level_for(self, model: str) -> int:
+        return self.big_ref_level if model == "many-parts" else self.ref_level
 
 
 def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
@@ -85,7 +95,8 @@ def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
     return Plan("full", models=("teapot", "teacup", "teaspoon", "torus", "many-parts"), views=3, ref_size=1024,
                 ref_level=7, sizes=(256, 512, 1024, 2048, 4096), levels=(1, 2, 3, 4, 5, 6),
                 mesh_tols=(2.0, 1.0, 0.5, 0.25, 0.1), peer_tol=0.1, repeats=7, budget_s=4.0,
-                blender_models=("torus", "teapot"), freestyle=True, nurbs_eval=True, big_grid=5)
+                blender_models=("torus", "teapot"), freestyle=True, nurbs_eval=True, big_grid=6,
+                big_levels=(1, 2, 3, 4), big_ref_level=6)
 
 
 # ---------------------------------------------------------------------------- timing
@@ -99,7 +110,7 @@ class Timing:
     n: int
 
     @classmethod
-    def of(cls, samples) -> "Timing":
+    def of(cls, samples) -> Timing:
         s = list(samples)
         if not s:
             return cls(math.nan, math.nan, math.nan, 0)
@@ -177,7 +188,7 @@ def _moved(surface, scale: float, centre, offset):
 
 
 def many_parts_scene(n: int = 5):
-    """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 5 and 1024 x
+    """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 6 and 1024 x
     1024, 0.1 px tessellation gives over a million triangles).  Each object is scaled to a unit
     box; the scene is JSON-equivalent (`scene_json`)."""
     from .loaders import load_default_scene, load_scene
@@ -413,6 +424,7 @@ class Suite:
 
         r, ctx, R = self.renderer, self.ctx, self.plan.ref_size
         style = m.scene.style
+        noline = replace(style, lines=())  # the shaded image Canny sees
         for S in self.plan.sizes:
             size = (S, S)
             tris, cams = 0, []
@@ -432,13 +444,11 @@ class Suite:
                     r.draw_gbuffer()
                     return detect_edges(r.read_gbuffer(), style.crease_angle_deg)
 
-                def frame():
+                def frame(cam=cam, size=size):
                     r.draw_frame(m.scene, cam, size, style=style)
                     ctx.finish()
 
-                noline = replace(style, lines=())
-
-                def canny():
+                def canny(cam=cam, size=size):
                     from .bench_peers import canny_edges
 
                     r.draw_frame(m.scene, cam, size, style=noline)
@@ -517,13 +527,13 @@ class Suite:
             samples, scores = [], []
             for k, cam in enumerate(m.views):
                 state = build(meshes[k])
-                s, seg = measure(lambda: per_view(state, cam), self.plan.repeats,
+                s, seg = measure(lambda state=state, cam=cam: per_view(state, cam), self.plan.repeats,
                                  self.plan.budget_s / len(m.views))
                 samples += s
                 a, b = seg
                 curves = segment_curve(a, b, cam, refs[k].gbuffer, size, tol + 0.1)
                 scores.append(score(curve_points(curves, R), refs[k].sil_pts))
-            self.add(make_row(m.name, "mesh silhouettes", f"tess {tol} px", "ours", samples, scores, "silhouettes",
+            self.add(make_row(m.name, "mesh silhouettes", f"tess {tol} px", "ours", samples, scores, SIL,
                               image_size=R, triangles=tris, views=len(m.views)))
         ok, ver = self.peer("vtk")
         if ok:
@@ -538,7 +548,7 @@ class Suite:
                 curves = segment_curve(P[conn[:, 0]], P[conn[:, 1]], cam, refs[k].gbuffer, size, tol + 0.1)
                 scores.append(score(curve_points(curves, R), refs[k].sil_pts))
             self.add(make_row(m.name, "VTK vtkPolyDataSilhouette", f"tess {tol} px", "peer", samples, scores,
-                              "silhouettes", image_size=R, triangles=tris, views=len(m.views), note=ver))
+                              SIL, image_size=R, triangles=tris, views=len(m.views), note=ver))
 
     # ---- Srf-Node
     def srfnode(self, m: Model, refs, line_models: dict) -> None:
@@ -546,19 +556,24 @@ class Suite:
 
         R = self.plan.ref_size
         size = (R, R)
-        for L in self.plan.levels:
+        for L in self.plan.levels_for(m.name):
             t0 = time.perf_counter()
             lm = line_models.get(L) or LineModel.build(m.scene, L)
             build_s = time.perf_counter() - t0
             self.add(make_row(m.name, "Srf-Node precompute", f"level {L}", "ours", [build_s], image_size=R,
                               nodes=len(lm.srfnode.P), note="view-independent, once per model"))
             for polish in (True, False):
-                samples, curves = self.time_views(m.views, lambda k, cam: (
+                samples, curves = self.time_views(m.views, lambda k, cam, polish=polish, lm=lm: (
                     lambda: geometric_lines(m.scene, cam, size, polish=polish, gbuffer=refs[k].gbuffer, model=lm)))
                 scores = [score(curve_points(c, R), refs[k].all_pts) for k, c in enumerate(curves)]
                 self.add(make_row(m.name, "Srf-Node" + (" + polish" if polish else ""), f"level {L}", "ours",
                                   samples, scores, image_size=R, nodes=len(lm.srfnode.P), views=len(m.views),
                                   note="visibility against a given G-buffer"))
+            samples, curves = self.time_views(m.views, lambda k, cam, lm=lm: (
+                lambda: geometric_lines(m.scene, cam, size, gbuffer=refs[k].gbuffer, model=lm, kinds=("silhouette",))))
+            scores = [score(curve_points(c, R), refs[k].sil_pts) for k, c in enumerate(curves)]
+            self.add(make_row(m.name, "Srf-Node + polish, silhouettes only", f"level {L}", "ours", samples, scores,
+                              SIL, image_size=R, nodes=len(lm.srfnode.P), views=len(m.views)))
             self.progress.step(f"{m.name}: Srf-Node level {L}")
 
     # ---- peers on a mesh
@@ -625,7 +640,7 @@ class Suite:
             pt = res["freestyle"]
             scores = [score(mask_points(mk, R), refs[k].all_pts) for k, mk in enumerate(pt.points) if mk is not None]
             self.add(make_row(m.name, "Blender Freestyle (Workbench)", f"{R}x{R}, tess {self.plan.peer_tol} px",
-                              "peer", sum(pt.times, []), scores, "all lines (dark pixels)", image_size=R,
+                              "peer", [t for ts in pt.times for t in ts], scores, "all lines (dark pixels)", image_size=R,
                               triangles=tris, views=len(m.views), note=ver))
         if "lineart" in res:
             pt = res["lineart"]
@@ -640,7 +655,7 @@ class Suite:
                                             np.ones(len(xyz), bool)))
                 scores.append(score(curve_points(curves, R), refs[k].all_pts))
             self.add(make_row(m.name, "Blender Line Art", f"{R}x{R}, tess {self.plan.peer_tol} px", "peer",
-                              sum(pt.times, []), scores, "all lines (its visible strokes)", image_size=R,
+                              [t for ts in pt.times for t in ts], scores, "all lines (its visible strokes)", image_size=R,
                               triangles=tris, views=len(m.views), note=ver))
 
     def headline_frame(self, m: Model, refs) -> None:
@@ -653,12 +668,12 @@ class Suite:
         for k, cam in enumerate(m.views):
             r.prepare(m.scene, cam, size, tol_px=self.plan.peer_tol)
             tris = max(tris, r.entry.mesh.n_triangles)
-            s, _ = measure(lambda: (r.draw_frame(m.scene, cam, size), ctx.finish()), self.plan.repeats,
+            s, _ = measure(lambda cam=cam: (r.draw_frame(m.scene, cam, size), ctx.finish()), self.plan.repeats,
                            self.plan.budget_s / len(m.views))
             samples += s
             scores.append(score(mask_points(EdgeMaps.from_bits(r.read_edge_bits()).lines, R), refs[k].all_pts))
         self.add(make_row(m.name, "full frame (GPU)", f"{R}x{R}, tess {self.plan.peer_tol} px", "ours", samples,
-                          scores, image_size=R, triangles=tris, views=len(m.views)))
+                          scores, image_size=R, triangles=tris, views=len(m.views), note=HEADLINE))
 
     # ---- surface evaluation peers (benchmarks/bench_nurbs.py)
     def nurbs_eval(self) -> None:
@@ -670,11 +685,12 @@ class Suite:
         for name, s in (("bicubic 8x8 rational", bn.bicubic_rational()), ("rational sphere", bn.sphere())):
             (u0, u1), (v0, v1) = s.domain
             us, vs = np.linspace(u0, u1, N), np.linspace(v0, v1, N)
-            samples, _ = measure(lambda: bn.ours(s, us, vs), self.plan.repeats, self.plan.budget_s)
+            samples, _ = measure(lambda s=s, us=us, vs=vs: bn.ours(s, us, vs), self.plan.repeats, self.plan.budget_s)
             self.add(make_row(name, "surface eval: ours", f"{N}x{N} points + normals", "ours", samples))
             try:
                 ss = bn.splipy_surface(s)
-                samples, _ = measure(lambda: bn.run_splipy(ss, us, vs), self.plan.repeats, self.plan.budget_s)
+                samples, _ = measure(lambda ss=ss, us=us, vs=vs: bn.run_splipy(ss, us, vs), self.plan.repeats,
+                                     self.plan.budget_s)
                 self.add(make_row(name, "surface eval: splipy", f"{N}x{N} points + normals", "peer", samples))
             except ImportError as e:
                 self.note(f"splipy skipped: {e}; install: .venv/bin/pip install splipy")
@@ -684,7 +700,7 @@ class Suite:
                 idx = np.linspace(0, N * N - 1, m).astype(int)
                 U, V = np.meshgrid(us, vs, indexing="ij")
                 params = list(zip(U.ravel()[idx].tolist(), V.ravel()[idx].tolist()))
-                samples, _ = measure(lambda: bn.run_geomdl(g, params), max(1, self.plan.repeats // 3),
+                samples, _ = measure(lambda g=g, params=params: bn.run_geomdl(g, params), max(1, self.plan.repeats // 3),
                                      self.plan.budget_s)
                 self.add(make_row(name, "surface eval: geomdl", f"{N}x{N} points + normals", "peer",
                                   [x * N * N / m for x in samples], note=f"timed on {m} points, scaled"))
@@ -787,46 +803,56 @@ def _scored(rows):
     return [r for r in rows if np.isfinite(r.p95_px) and np.isfinite(r.time_ms_median)]
 
 
+def _group(r) -> str:
+    return SIL if r.scored_against == SIL else ALL
+
+
+def _family(r) -> str:
+    return r.method.replace(" by mesh size", "")
+
+
 def fastest_by_level(rows, levels=ERROR_LEVELS, min_f1=MIN_F1) -> list:
-    """Per model and error level: the fastest row with p95 <= level and F1 >= min_f1, and how
-    much faster it is than the fastest row of any other method."""
+    """Per model, line group (methods drawing all lines, or silhouettes only) and error level:
+    the fastest row with p95 <= level and F1 >= min_f1, and the fastest row of any other method
+    at that level.  Returns (model, group, level, best row or None, other row or None)."""
     out = []
-    for model in dict.fromkeys(r.model for r in rows):
-        cand = [r for r in _scored(rows) if r.model == model and r.f1 >= min_f1]
-        for lev in levels:
-            ok = sorted((r for r in cand if r.p95_px <= lev), key=lambda r: r.time_ms_median)
-            if not ok:
-                out.append((model, lev, None, None))
+    scored = _scored(rows)
+    for model in dict.fromkeys(r.model for r in scored):
+        for group in (ALL, SIL):
+            cand = [r for r in scored if r.model == model and _group(r) == group and r.f1 >= min_f1
+                    and r.method != "full frame (GPU)"]
+            if not any(r.model == model and _group(r) == group for r in scored):
                 continue
-            best = ok[0]
-            other = next((r for r in ok if r.method != best.method), None)
-            out.append((model, lev, best, other))
+            for lev in levels:
+                ok = sorted((r for r in cand if r.p95_px <= lev), key=lambda r: r.time_ms_median)
+                best = ok[0] if ok else None
+                other = next((r for r in ok if _family(r) != _family(best)), None) if ok else None
+                out.append((model, group, lev, best, other))
     return out
 
 
 def headline(rows, model="torus") -> list:
-    """(label, our row, peer row, ratio peer/ours, target) for the issue's targets."""
+    """(label, our row, peer row, ratio peer/ours, target) for the issue's targets: our full frame
+    on the peers' mesh at the reference size against Freestyle, Line Art and pyvista; mesh
+    silhouettes against vtkPolyDataSilhouette on the same (finest) mesh."""
+    mine = [r for r in rows if r.model == model]
+
     def find(method, pred=lambda r: True):
-        c = [r for r in rows if r.model == model and r.method == method and pred(r)]
+        c = [r for r in mine if r.method == method and pred(r)]
         return min(c, key=lambda r: r.time_ms_median) if c else None
 
-    tris = max((r.triangles for r in rows if r.model == model and r.method.startswith("Blender")), default=None)
-    frame = find("full frame (GPU)", lambda r: "tess" in r.setting and (tris is None or r.triangles == tris)
-                 and r.setting.startswith(f"{r.image_size}x"))
-    frame = frame or find("full frame (GPU)")
+    frame = find("full frame (GPU)", lambda r: r.note == HEADLINE)
     out = []
     for peer, target in (("Blender Freestyle (Workbench)", 150), ("Blender Line Art", 7),
                          ("pyvista add_silhouette", 4)):
         p = find(peer)
-        f = frame
-        if p is not None and peer.startswith("pyvista"):
-            f = find("full frame (GPU)", lambda r: r.image_size == p.image_size) or frame
-        out.append(("full frame", f, p, (p.time_ms_median / f.time_ms_median) if (p and f) else None, target))
-    for r_vtk in sorted((r for r in rows if r.model == model and r.method == "VTK vtkPolyDataSilhouette"),
-                        key=lambda r: -r.triangles)[:1]:
-        ours = find("mesh silhouettes", lambda r: r.setting == r_vtk.setting)
-        out.append(("mesh silhouettes", ours, r_vtk,
-                    (r_vtk.time_ms_median / ours.time_ms_median) if ours else None, 10))
+        if p is not None:
+            out.append(("full frame", frame, p, (p.time_ms_median / frame.time_ms_median) if frame else None, target))
+    vtk = sorted((r for r in mine if r.method == "VTK vtkPolyDataSilhouette"), key=lambda r: -r.triangles)
+    if vtk:
+        ours = find("mesh silhouettes", lambda r: r.setting == vtk[0].setting)
+        out.append(("mesh silhouettes", ours, vtk[0], (vtk[0].time_ms_median / ours.time_ms_median) if ours else None,
+                    10))
     return out
 
 
@@ -860,17 +886,19 @@ def report_md(rows, machine, plan: Plan, notes, plots, wall_s: float) -> str:
     L.append("- GPU: none in this run (no lent device): every GL row ran on Mesa's llvmpipe (CPU rasteriser); "
              "there are no GPU-device rows.")
     L += ["", "## How it is measured", "",
-          f"- Time per view: median (min, max) over {plan.views} view(s) x up to {plan.repeats} repeats after a "
-          "warm-up; GL work ends with ctx.finish(); numpy single-threaded (OPENBLAS_NUM_THREADS=1).",
-          f"- Error: against converged Srf-Node lines (level {plan.ref_level}, polish 0.001 px, visibility on a "
-          f"0.1 px G-buffer) in pixels of a {plan.ref_size} x {plan.ref_size} image; precision / recall / F1 at "
-          f"{TOL_PX} px, p95 and max = distance from a method's line points to the reference (worst view).",
-          "- Image methods are scored by their edge-pixel centres scaled to the reference size (a 256 image "
-          "cannot be better than its pixels); curve methods by points 0.25 px apart on their visible runs. "
-          "Mesh silhouettes and VTK find silhouettes only and are scored against the reference silhouettes.",
-          "- Srf-Node per view = silhouettes + boundaries/creases + visibility against a given G-buffer; its "
-          "view-independent precompute and the tessellation are rows of their own. Peers get our tessellation "
-          "(Blender: a PLY of it), timed inside the tool (Blender: perf_counter around render / depsgraph update).",
+          (f"- Time per view: median (min, max) over {plan.views} view(s) x up to {plan.repeats} repeats after a "
+           "warm-up; GL work ends with ctx.finish(); numpy single-threaded (OPENBLAS_NUM_THREADS=1)."),
+          (f"- Error: against converged Srf-Node lines (level {plan.ref_level}; many-parts {plan.big_ref_level}; "
+           "polish 0.001 px, visibility on a "
+           f"0.1 px G-buffer) in pixels of a {plan.ref_size} x {plan.ref_size} image; precision / recall / F1 at "
+           f"{TOL_PX} px, p95 and max = distance from a method's line points to the reference (worst view)."),
+          ("- Image methods are scored by their edge-pixel centres scaled to the reference size (a 256 image "
+           "cannot be better than its pixels); curve methods by points 0.25 px apart on their visible runs. "
+           "Mesh silhouettes, VTK and 'Srf-Node, silhouettes only' find silhouettes only and are scored against "
+           "the reference silhouettes (a group of their own in the tables)."),
+          ("- Srf-Node per view = silhouettes + boundaries/creases + visibility against a given G-buffer; its "
+           "view-independent precompute and the tessellation are rows of their own. Peers get our tessellation "
+           "(Blender: a PLY of it), timed inside the tool (Blender: perf_counter around render / depsgraph update)."),
           ""]
     if notes:
         L += ["## Notes", ""] + [f"- {n}" for n in dict.fromkeys(notes)] + [""]
@@ -887,21 +915,24 @@ def report_md(rows, machine, plan: Plan, notes, plots, wall_s: float) -> str:
                      f"{'yes' if ratio and ratio >= target else 'no'} |")
         L.append("")
     L += ["## Fastest method per error level", "",
-          f"Rows with p95 error at most the level (px at {plan.ref_size}) and F1 >= {MIN_F1}; 'by' = the fastest "
-          "other method at that level divided by the fastest.", "",
-          "| model | p95 <= px | fastest | setting | ms | next other method | ms | by |", "|---|---:|---|---|---:|---|---:|---:|"]
-    for model, lev, best, other in fastest_by_level(rows):
+          (f"Rows with p95 error at most the level (px at {plan.ref_size}) and F1 >= {MIN_F1}; 'by' = the fastest "
+           "other method at that level divided by the fastest ('full frame' rows left out: they draw the same "
+           "lines as 'image edges (GPU)' plus shading)."), "",
+          "| model | lines | p95 <= px | fastest | setting | ms | next other method | ms | by |",
+          "|---|---|---:|---|---|---:|---|---:|---:|"]
+    for model, group, lev, best, other in fastest_by_level(rows):
         if best is None:
-            L.append(f"| {model} | {lev:g} | (none) | | | | | |")
+            L.append(f"| {model} | {group} | {lev:g} | (none) | | | | | |")
             continue
-        L.append(f"| {model} | {lev:g} | {best.method} | {best.setting} | {_fmt(best.time_ms_median)} | "
+        L.append(f"| {model} | {group} | {lev:g} | {best.method} | {best.setting} | {_fmt(best.time_ms_median)} | "
                  f"{other.method if other else '-'} | {_fmt(other.time_ms_median) if other else ''} | "
                  f"{_fmt(other.time_ms_median / best.time_ms_median, 1) + 'x' if other else ''} |")
     L.append("")
     if plots:
         L += ["## Plots", ""] + [f"![{name}]({name})" for name in plots] + [""]
-    L += ["## All rows", "", "| model | method | setting | size | tris | nodes | ms median | min | max | p95 px | "
-          "max px | P | R | F1 |", "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+    L += ["## All rows", "",
+          "| model | method | setting | size | tris | nodes | ms median | min | max | p95 px | max px | P | R | F1 |",
+          "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for r in rows:
         L.append(f"| {r.model} | {r.method} | {r.setting} | {r.image_size or ''} | {r.triangles or ''} | "
                  f"{r.nodes or ''} | {_fmt(r.time_ms_median)} | {_fmt(r.time_ms_min)} | {_fmt(r.time_ms_max)} | "
@@ -932,16 +963,20 @@ def plot_time_vs_error(rows, path, ref_size) -> bool:
     fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5.2 * cols, 4.2 * ((n + cols - 1) // cols)),
                              squeeze=False)
     for ax, model in zip(axes.ravel(), models):
-        rs = [r for r in _scored(rows) if r.model == model and r.method != "image edges (GPU) by mesh size"]
+        rs = [r for r in _scored(rows) if r.model == model and r.method != "image edges (GPU) by mesh size"
+              and r.note != HEADLINE]
         for meth in dict.fromkeys(r.method for r in rs):
             mr = sorted((r for r in rs if r.method == meth), key=lambda r: r.p95_px)
-            ax.plot([max(r.p95_px, 1e-3) for r in mr], [r.time_ms_median for r in mr], "o-" if mr[0].family == "ours"
-                    else "s--", ms=4, lw=1, label=meth)
+            sil = _group(mr[0]) == SIL
+            ax.plot([max(r.p95_px, 1e-3) for r in mr], [r.time_ms_median for r in mr],
+                    ("o" if mr[0].family == "ours" else "s") + (":" if sil else "-" if mr[0].family == "ours" else "--"),
+                    ms=4, lw=1, label=meth + (" [vs silhouettes]" if sil else ""))
+        rs = [r for r in rs if _group(r) == ALL]
         pts = [(max(r.p95_px, 1e-3), r.time_ms_median) for r in rs]
         fr = pareto(pts)
         if len(fr):
             P = np.asarray(pts)[fr]
-            ax.step(P[:, 0], P[:, 1], where="post", color="k", lw=2.2, alpha=0.35, label="Pareto front")
+            ax.step(P[:, 0], P[:, 1], where="post", color="k", lw=2.2, alpha=0.35, label="Pareto front (all lines)")
             ax.plot(P[:, 0], P[:, 1], "k*", ms=9)
         ax.set_xscale("log")
         ax.set_yscale("log")
@@ -1026,8 +1061,11 @@ def plot_time_vs_model_size(rows, path) -> tuple[bool, dict]:
 
 # ---------------------------------------------------------------------------- driver
 def _steps(plan: Plan) -> int:
-    per_model = len(plan.sizes) + len(set(plan.mesh_tols) | {plan.peer_tol}) + len(plan.levels) + 3
-    return len(plan.models) * per_model + (1 if plan.nurbs_eval else 0) + 1
+    n = 0
+    for m in plan.models:
+        n += (0 if m == "many-parts" else len(plan.sizes)) + len(set(plan.mesh_tols) | {plan.peer_tol})
+        n += len(plan.levels_for(m)) + 3
+    return n + (1 if plan.nurbs_eval else 0)
 
 
 def run_suite(plan: Plan, out_dir: str, progress: Progress | None = None) -> tuple[list, dict, list]:
@@ -1046,13 +1084,14 @@ def run_suite(plan: Plan, out_dir: str, progress: Progress | None = None) -> tup
 
                 write_json(os.path.join(out_dir, "many_parts.json"), scene_json(m.scene))
             t0 = time.perf_counter()
-            ref_model = LineModel.build(m.scene, plan.ref_level)
+            ref_level = plan.ref_level_for(m.name)
+            ref_model = LineModel.build(m.scene, ref_level)
             refs = build_reference(m, plan, suite.ctx, ref_model)
-            suite.add(make_row(m.name, "reference (Srf-Node converged)", f"level {plan.ref_level}, polish 0.001 px",
+            suite.add(make_row(m.name, "reference (Srf-Node converged)", f"level {ref_level}, polish 0.001 px",
                                "ours", [time.perf_counter() - t0], image_size=plan.ref_size,
                                nodes=len(ref_model.srfnode.P), note="build + all views, not a method"))
             progress.step(f"{m.name}: reference")
-            line_models = {plan.ref_level: ref_model}
+            line_models = {ref_level: ref_model}
             if m.name != "many-parts":
                 suite.image_methods(m, refs)
             meshes = suite.mesh_methods(m, refs)

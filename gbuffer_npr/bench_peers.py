@@ -56,7 +56,7 @@ def available(name: str) -> tuple[bool, str]:
             exe = shutil.which("blender")
             if exe is None:
                 return False, f"blender not on PATH; install: {INSTALL['blender']}"
-            out = subprocess.run([exe, "--version"], capture_output=True, text=True, timeout=60).stdout
+            out = subprocess.run([exe, "--version"], check=False, capture_output=True, text=True, timeout=60).stdout
             return True, (out.strip().splitlines() or ["Blender"])[0]
         if name == "canny":
             import cv2
@@ -337,7 +337,7 @@ def blender_lines(positions, triangles, normals, cameras, size, workdir: str, mo
         f.write(BLENDER_SCRIPT)
     cmd = [shutil.which("blender") or "blender", "-b", "--factory-startup", "--python-exit-code", "1",
            "--python", script, "--", cfg_path]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    proc = subprocess.run(cmd, check=False, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0 or not os.path.exists(cfg["out"]):
         tail = " ".join((proc.stderr or proc.stdout).strip().splitlines()[-3:])
         raise RuntimeError(f"blender failed (exit {proc.returncode}): {tail[:400]}")
@@ -370,7 +370,7 @@ def pyvista_frames_isolated(positions, triangles, cameras, size, workdir: str, r
     write_npz(inp, positions=np.asarray(positions, np.float64), triangles=np.asarray(triangles, np.int64),
               cameras=cams, size=np.asarray(size, np.int64), repeats=np.int64(repeats))
     proc = subprocess.run([sys.executable, "-m", "gbuffer_npr.bench_peers", "pyvista", inp, out],
-                          capture_output=True, text=True, timeout=timeout)
+                          check=False, capture_output=True, text=True, timeout=timeout)
     if proc.returncode != 0 or not os.path.exists(out):
         tail = " ".join((proc.stderr or proc.stdout).strip().splitlines()[-2:])
         raise RuntimeError(f"pyvista child failed (exit {proc.returncode}): {tail[:300]}")
