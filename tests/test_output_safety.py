@@ -217,7 +217,13 @@ def test_outputs_go_through_the_atomic_writers():
             continue
         with open(path) as f:
             tree = ast.parse(f.read(), path)
+        # names bound to in-memory buffers (x = io.BytesIO()): writing into them is not in place
+        buffers = {t.id for n in ast.walk(tree) if isinstance(n, ast.Assign) and isinstance(n.value, ast.Call)
+                   and (getattr(n.value.func, "attr", "") or getattr(n.value.func, "id", "")) in ("BytesIO", "StringIO")
+                   for t in n.targets if isinstance(t, ast.Name)}
         for node, name in _calls(tree):
+            if node.args and isinstance(node.args[0], ast.Name) and node.args[0].id in buffers:
+                continue
             if name == "open" and isinstance(node.func, ast.Name):
                 mode = node.args[1] if len(node.args) > 1 else next((k.value for k in node.keywords if k.arg == "mode"), None)
                 if isinstance(mode, ast.Constant) and isinstance(mode.value, str) and set(mode.value) & set("wax+"):

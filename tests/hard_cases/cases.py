@@ -548,9 +548,9 @@ def _sphere_silhouette(cam, c, r, n=20000):
     return centre + rad * (np.cos(t)[:, None] * a + np.sin(t)[:, None] * b)
 
 
-def _torus_silhouette(cam, R, r, n=200000):
+def _torus_silhouette(cam, R, r, n=20000, theta=None):
     """Closed form for the torus about z at 0 (cases/README.md): A cos phi + B sin phi + r = 0."""
-    th = np.linspace(0, 2 * np.pi, n, endpoint=False)
+    th = np.linspace(0, 2 * np.pi, n, endpoint=False) if theta is None else np.asarray(theta, float)
     if cam.is_ortho:
         f = -cam.rotation[2]  # direction of sight; E . n = 0 with E = f: A = -(f_xy . radial), B = -f_z
         A = -(f[0] * np.cos(th) + f[1] * np.sin(th))
@@ -565,15 +565,26 @@ def _torus_silhouette(cam, R, r, n=200000):
     ok = m >= rr
     base = np.arctan2(B, A)
     acos = np.arccos(np.clip(-rr / np.where(m > 0, m, 1), -1, 1))
-    pts = []
+    if theta is not None:  # the two roots at each given angle (NaN where there is none)
+        ok = m >= rr * (1 - 1e-4)  # points at the ends of a branch (cusp tips) round either way
+        out = []
+        for sgn in (1, -1):
+            phi = base + sgn * acos
+            P = np.stack([(R + r * np.cos(phi)) * np.cos(th), (R + r * np.cos(phi)) * np.sin(th), r * np.sin(phi)], -1)
+            out.append(np.where(ok[:, None], P, np.nan))
+        return np.stack(out, 1)
+    branches = []  # ordered polylines: each branch, split where the silhouette has no solution
+    cuts = np.flatnonzero(np.diff(ok.astype(int))) + 1
     for sgn in (1, -1):
         phi = base + sgn * acos
         P = np.stack([(R + r * np.cos(phi)) * np.cos(th), (R + r * np.cos(phi)) * np.sin(th), r * np.sin(phi)], -1)
-        pts.append(P[ok])
-    return np.concatenate(pts)
+        for seg, good in zip(np.split(P, cuts), np.split(ok, cuts)):
+            if good[0] and len(seg) > 1:
+                branches.append(seg)
+    return branches
 
 
-def _silhouette_scores(curves, truth_world, cam, size=SIZE):
+def _silhouette_scores(curves, truth_world, cam, size=SIZE, same_angle=None):
     """Max px distance of silhouette points from the truth, and the fraction of (in-image) truth
     points with no silhouette point within 1.5 px (CONTRACT's default tolerance)."""
     from scipy.spatial import cKDTree
@@ -583,10 +594,21 @@ def _silhouette_scores(curves, truth_world, cam, size=SIZE):
         return np.inf, 1.0
     pts = np.concatenate([c.px for c in sil])
     dense = np.concatenate([_densify(c.px, c.closed) for c in sil])
-    tpx = cam.project(truth_world, size)
+    if isinstance(truth_world, list):  # ordered polylines: measure to their chords, not their samples
+        tpx = np.concatenate([_densify(cam.project(t, size), False, 0.02) for t in truth_world])
+    else:
+        tpx = cam.project(truth_world, size)
     inside = (tpx[:, 0] >= 0) & (tpx[:, 0] <= size[0]) & (tpx[:, 1] >= 0) & (tpx[:, 1] <= size[1])
     tpx = tpx[inside]
-    prec = float(cKDTree(tpx).query(pts)[0].max())
+    dist = cKDTree(tpx).query(pts)[0]
+    if same_angle is not None:
+        # sampling-free bound: distance to the true silhouette points at the same angle theta
+        xyz = np.concatenate([c.xyz for c in sil])
+        roots = same_angle(np.arctan2(xyz[:, 1], xyz[:, 0]))  # (n, 2, 3)
+        rp = cam.project(roots.reshape(-1, 3), size).reshape(-1, 2, 2)
+        d2 = np.nanmin(np.linalg.norm(rp - pts[:, None, :], axis=-1), axis=1)
+        dist = np.fmin(dist, d2)  # both are upper bounds of the distance to the true curve
+    prec = float(dist.max())
     miss = float(np.mean(cKDTree(dense).query(tpx)[0] > 1.5))
     return prec, miss
 
@@ -630,7 +652,8 @@ def silhouettes(ctx):
         cam = sc.resolved_camera(SIZE, cam)
         curves = geometric_lines(sc, cam, SIZE, kinds=("silhouette",), ctx=ctx)
         truth = _sphere_silhouette(cam, (0, 0, 0), 1.0) if surf is ball else _torus_silhouette(cam, 1.5, 0.5)
-        prec, miss = _silhouette_scores(curves, truth, cam)
+        exact = None if surf is ball else (lambda th, cam=cam: _torus_silhouette(cam, 1.5, 0.5, theta=th))
+        prec, miss = _silhouette_scores(curves, truth, cam, same_angle=exact)
         out += [Result(name, "max distance of silhouette points from truth", prec, 0.25, "px"),
                 Result(name, "truth points with no silhouette point within 1.5 px", miss, 0.01)]
     return out
