@@ -90,10 +90,10 @@ def test_reference_matches_the_analytic_torus(gl_ctx):
         cam = ref.camera
         truth = np.vstack([analytic.visible_px(b[np.all(np.isfinite(b), 1)], cam, S,
                                                [lambda o, d: analytic.ray_torus(o, d, 1.5, 0.5)])
-                           for b in analytic.torus_silhouette(1.5, 0.5, cam, S)])
+                           for b in analytic.torus_silhouette(1.5, 0.5, cam, S, max_gap=0.02)])
         ours = sample_visible(ref.curves, S, kinds=("silhouette",))
         res = bench.score(ours, truth)
-        assert res["p95_px"] <= 0.1, res
+        assert res["p95_px"] <= 0.05 and res["max_px"] <= 0.25, res
         assert res["precision"] >= 0.99 and res["recall"] >= 0.99, res
 
 
