@@ -6,6 +6,8 @@ Two rows, measured in the same run on the same machine:
   desktop, the real display).  A frame is the wall time from one swap to the next: events,
   camera, G-buffer, edges, composite, the imgui panel and the swap itself.  Frame 0 (shader
   compilation, the first tessellation) is left out.
+- window --motion-scale 2: the same, drawing the moving view at half resolution stretched over
+  the window (the final, resting frame is full resolution).
 - offscreen: the same Renderer passes through EGL into an offscreen target for the same orbit
   cameras and the same reused mesh, timed with ctx.finish() after each frame (the baseline: what
   the passes cost with no window).
@@ -32,12 +34,12 @@ import time  # noqa: E402
 import numpy as np  # noqa: E402
 
 
-def window_run(size, frames, orbit, panel=True):
+def window_run(size, frames, orbit, panel=True, motion_scale=1):
     """Per-frame milliseconds of a scripted window run (frame 0 dropped)."""
     with tempfile.TemporaryDirectory() as d:
         stats = os.path.join(d, "stats.json")
         cmd = [sys.executable, "-m", "gbuffer_npr", "view", "--size", f"{size[0]}x{size[1]}", "--frames",
-               str(frames), "--orbit", str(orbit), "--no-vsync", "--stats", stats]
+               str(frames), "--orbit", str(orbit), "--no-vsync", "--stats", stats, "--motion-scale", str(motion_scale)]
         if not panel:
             cmd.append("--no-panel")
         if not os.environ.get("DISPLAY"):
@@ -45,7 +47,7 @@ def window_run(size, frames, orbit, panel=True):
             if xvfb is None:
                 raise SystemExit("no display and no xvfb-run: apt-get install xvfb xauth")
             cmd = [xvfb, "-a", "-s", "-screen 0 1920x1200x24", *cmd]
-        p = subprocess.run(cmd, capture_output=True, text=True)
+        p = subprocess.run(cmd, check=False, capture_output=True, text=True)
         if p.returncode != 0:
             raise SystemExit(f"view failed ({p.returncode}): {p.stderr.strip()}")
         with open(stats) as f:
@@ -108,11 +110,13 @@ def main(argv=None):
     orbit = 360.0 / frames
     load0 = os.getloadavg()[0]
     win, stats = window_run(size, frames + 1, orbit)
+    win2, _ = window_run(size, frames + 1, orbit, motion_scale=2)
     off, passes, info, tri = offscreen_run(size, frames + 1, orbit)
     load1 = os.getloadavg()[0]
     rows = []
     base = float(np.median(off))
-    for name, ms in (("window (Xvfb/GLX)", win), ("offscreen (EGL)", off)):
+    for name, ms in (("window (Xvfb/GLX)", win), ("window, --motion-scale 2 (1/2 res while moving)", win2),
+                     ("offscreen (EGL)", off)):
         med = float(np.median(ms))
         rows.append({"path": name, "frames": len(ms), "median_ms": med, "p90_ms": float(np.percentile(ms, 90)),
                      "fps": 1e3 / med, "vs_offscreen": med / base})
@@ -131,7 +135,8 @@ def main(argv=None):
     for k, v in passes.items():
         print(f"| {k} | {v:.1f} |")
     print(f"\ntarget: >= 20 fps (window median <= 50 ms): "
-          f"{'met' if rows[0]['fps'] >= 20 else 'NOT met'} ({rows[0]['fps']:.1f} fps)")
+          f"{'met' if rows[0]['fps'] >= 20 else 'NOT met'} ({rows[0]['fps']:.1f} fps full resolution, "
+          f"{rows[1]['fps']:.1f} fps at --motion-scale 2)")
     if a.csv:
         os.makedirs(os.path.dirname(os.path.abspath(a.csv)), exist_ok=True)
         with open(a.csv, "w", newline="") as f:

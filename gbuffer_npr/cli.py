@@ -133,6 +133,9 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--no-panel", action="store_true", help="start with the imgui panel hidden (p shows it)")
     g.add_argument("--no-vsync", action="store_true", help="do not wait for the display's refresh")
     g.add_argument("--stats", metavar="JSON", help="write per-frame times and mesh size to this file on exit")
+    g.add_argument("--motion-scale", type=int, default=1, metavar="K",
+                   help="while the view moves draw at 1/K resolution (K=2 is about 3x faster on llvmpipe); "
+                        "at rest always full resolution (default 1: never)")
     p.set_defaults(func=cmd_view)
 
     p = sub.add_parser("bench", help="speed-against-error benchmarks", epilog=EPILOG)

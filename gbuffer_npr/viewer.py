@@ -408,12 +408,15 @@ class Viewer:
         Where `v` saves and `r` reloads the view and style.
     screenshot : str, optional
         Where `s` writes (else numbered files gbuffer-npr-view-NNN.png).
-    vsync, visible, panel : bool
+    vsync, visible, panel, overlay : bool
+    motion_scale : int
+        While the view moves, draw at 1/motion_scale of the resolution and stretch it over the
+        window (1: never); a view at rest is always drawn at full resolution.
     """
 
     def __init__(self, scene: Scene, camera: Camera, size=(1024, 768), mode: str | None = None, tol_px: float = 0.5,
                  view_file: str = DEFAULT_VIEW_FILE, screenshot: str | None = None, vsync: bool = True,
-                 visible: bool = True, panel: bool = True, overlay: bool = False):
+                 visible: bool = True, panel: bool = True, overlay: bool = False, motion_scale: int = 1):
         from .platforms import Window
         from .render import Renderer
 
@@ -432,12 +435,18 @@ class Viewer:
         self.screenshot_path = screenshot
         self.messages: list = []  # (time, text) shown in the panel
         self.frame_ms: list = []
+        self.frame_moving: list = []  # drawn at the motion resolution
         self.frame_index = 0
         self._shot_counter = 0
         self._drag = None
         self._dirty = 3
         self._draw_scene = None
         self._last_t = None
+        self.motion_scale = max(1, int(motion_scale))
+        self.moving = False
+        self._prev_cam = None
+        self._motion = None  # (texture, framebuffer) of motion frames
+        self._upscale = None  # (program, vao)
 
         self.window = Window(size, title=f"gbuffer-npr view: {os.path.basename(scene.source) or 'teapot'}",
                              vsync=vsync, visible=visible)
@@ -695,7 +704,7 @@ class Viewer:
             self._overlay_future = None
             try:
                 fkey, curves = f.result()
-            except Exception as e:  # shown, never fatal for the window
+            except Exception as e:  # noqa: BLE001 - shown in the panel, never fatal for the window
                 self.say(f"geometric lines failed: {' '.join(str(e).split())}")
                 fkey, curves = None, None
             if fkey == key and curves is not None:
@@ -738,12 +747,25 @@ class Viewer:
         r = self.renderer
         scene = self.draw_scene()
         style = scene.style
-        r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam, tuple(size)
-        r.draw_gbuffer(cam, size)
-        r.draw_edges(style.crease_angle_deg)
         screen = self.ctx.screen
-        r.draw_composite(style, self.state.light, self.state.background, framebuffer=screen)
-        if self.state.overlay:
+        moving = (self.motion_scale > 1 and not settle and not shot and not getattr(self, "_pending_shot", None)
+                  and (self._drag is not None or (self._prev_cam is not None and cam != self._prev_cam)))
+        self._prev_cam = cam
+        if moving:  # the same passes at 1/motion_scale of the resolution, stretched over the window
+            lo = (max(1, size[0] // self.motion_scale), max(1, size[1] // self.motion_scale))
+            cam_lo = self.scene.resolved_camera(lo, self.state.camera)
+            r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam_lo, lo
+            r.draw_gbuffer(cam_lo, lo)
+            r.draw_edges(style.crease_angle_deg)
+            r.draw_composite(style, self.state.light, self.state.background, framebuffer=self._motion_target(lo))
+            self._draw_upscaled(size)
+        else:
+            r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam, tuple(size)
+            r.draw_gbuffer(cam, size)
+            r.draw_edges(style.crease_angle_deg)
+            r.draw_composite(style, self.state.light, self.state.background, framebuffer=screen)
+        self.moving = moving
+        if self.state.overlay and not moving:
             self._update_overlay(cam, size, block=settle)
             screen.use()
             self.ctx.viewport = (0, 0, *size)
@@ -763,7 +785,41 @@ class Viewer:
         dt = (t1 - self._last_t) if self._last_t is not None else (t1 - t0)
         self._last_t = t1
         self.frame_ms = (self.frame_ms + [dt * 1e3])[-600:]
+        self.frame_moving = (self.frame_moving + [bool(moving)])[-600:]
         self.frame_index += 1
+
+    def _motion_target(self, size):
+        """An RGBA8 framebuffer of the motion resolution (kept while the size stays)."""
+        if self._motion is None or self._motion[0].size != tuple(size):
+            self._release_motion()
+            tex = self.ctx.texture(tuple(size), 4)
+            tex.filter = (0x2601, 0x2601)  # GL_LINEAR: stretched over the window
+            tex.repeat_x = tex.repeat_y = False
+            self._motion = (tex, self.ctx.framebuffer(color_attachments=[tex]))
+        return self._motion[1]
+
+    def _draw_upscaled(self, size) -> None:
+        import moderngl
+
+        from .gl import load_program
+
+        if self._upscale is None:
+            prog = load_program(self.ctx, "fullscreen.vert", "upscale.frag")
+            self._upscale = (prog, self.ctx.vertex_array(prog, []))
+        prog, vao = self._upscale
+        self.ctx.screen.use()
+        self.ctx.viewport = (0, 0, *size)
+        self.ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
+        self._motion[0].use(0)
+        prog["u_frame"].value = 0
+        prog["u_size"].value = (float(size[0]), float(size[1]))
+        vao.render(moderngl.TRIANGLES, vertices=3)
+
+    def _release_motion(self) -> None:
+        if self._motion is not None:
+            self._motion[1].release()
+            self._motion[0].release()
+            self._motion = None
 
     def _write_screen(self, path: str, size) -> None:
         from .io import write_png
@@ -800,9 +856,9 @@ class Viewer:
                 break
             idle = not (self._dirty or self.tess.pending or self._overlay_future is not None or by_frame)
             if frames is None and idle:
+                self._last_t = None  # an idle pause is not a slow frame
                 self.window.poll(wait_s=0.5)
                 if not self._dirty:
-                    self._last_t = None  # an idle pause is not a slow frame
                     continue
             else:
                 self.window.poll()
@@ -826,6 +882,7 @@ class Viewer:
 
             tri = int(self.tess.entry.mesh.n_triangles) if self.tess.entry is not None else 0
             write_json(stats, {"size": list(self.size), "frames": len(self.frame_ms), "frame_ms": self.frame_ms,
+                               "moving": self.frame_moving,
                                "triangles": tri, "tessellations": self.tess.count,
                                "renderer": self.ctx.info.get("GL_RENDERER", "")})
         return 0
@@ -837,6 +894,10 @@ class Viewer:
             if self.gui is not None:
                 self.gui.release()
             self.lines.release()
+            self._release_motion()
+            if self._upscale is not None:
+                self._upscale[1].release()
+                self._upscale[0].release()
             self.renderer.release()
         finally:
             self.window.destroy()
@@ -880,6 +941,7 @@ class _Panel:
         imgui.begin("##frametime", None, flags)
         imgui.text(f"{ms:5.1f} ms/frame ({1e3 / ms if ms else 0:4.0f} fps)  {size[0]}x{size[1]}  "
                    f"{mesh.n_triangles if mesh is not None else 0} triangles"
+                   + (f"  (moving: 1/{v.motion_scale} resolution)" if v.moving else "")
                    + ("  (tessellating...)" if v.tess.pending else ""))
         imgui.text("move object (light fixed to the eye)" if st.mode == "object"
                    else "move viewpoint (light fixed in the scene)")
@@ -991,6 +1053,8 @@ def run_viewer(scene: Scene, camera: Camera, args) -> int:
     orbit = float(getattr(args, "orbit", 0.0) or 0.0)
     if not np.isfinite(orbit):
         raise InputError(f"--orbit must be a finite number of degrees, got {orbit}")
+    if int(getattr(args, "motion_scale", 1) or 1) < 1:
+        raise InputError(f"--motion-scale must be at least 1, got {args.motion_scale}")
     keys = parse_keys(getattr(args, "keys", None))
     shot = getattr(args, "screenshot", None)
     if shot and "{frame" in shot:
@@ -1003,7 +1067,8 @@ def run_viewer(scene: Scene, camera: Camera, args) -> int:
                     tol_px=float(getattr(args, "tol_px", 0.5)),
                     view_file=getattr(args, "view_file", None) or DEFAULT_VIEW_FILE, screenshot=shot,
                     vsync=not scripted and not getattr(args, "no_vsync", False),
-                    panel=not getattr(args, "no_panel", False), overlay=bool(getattr(args, "overlay", False)))
+                    panel=not getattr(args, "no_panel", False), overlay=bool(getattr(args, "overlay", False)),
+                    motion_scale=int(getattr(args, "motion_scale", 1) or 1))
     try:
         return viewer.run(frames, orbit, keys, shot, getattr(args, "stats", None))
     finally:

@@ -6,6 +6,7 @@ context and another tessellation), against analytic camera motion, and frame aga
 """
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -21,8 +22,18 @@ from gbuffer_npr.errors import InputError
 from gbuffer_npr.loaders import load_default_scene, load_scene
 from gbuffer_npr.loaders.json_scene import parse_scene
 from gbuffer_npr.scene import Light, Scene
-from gbuffer_npr.viewer import (TessellationCache, light_from_screen, light_in_space, needed_tolerance, pan,
-                                parse_keys, scene_document, trackball, turntable, zoom)
+from gbuffer_npr.viewer import (
+    TessellationCache,
+    light_from_screen,
+    light_in_space,
+    needed_tolerance,
+    pan,
+    parse_keys,
+    scene_document,
+    trackball,
+    turntable,
+    zoom,
+)
 
 XVFB = shutil.which("xvfb-run")
 needs_xvfb = pytest.mark.skipif(XVFB is None, reason="xvfb-run missing: apt-get install xvfb xauth (.ci/run does)")
@@ -56,7 +67,7 @@ def run_view(tmp_path, *args, env=None, timeout=120):
     cmd = [sys.executable, "-m", "gbuffer_npr", "view", "--size", f"{SIZE[0]}x{SIZE[1]}", *args]
     if env is None:
         cmd = [XVFB, "-a", "-s", "-screen 0 1280x1024x24", *cmd]
-    return subprocess.run(cmd, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(cmd, check=False, cwd=tmp_path, env=env, capture_output=True, text=True, timeout=timeout)
 
 
 def offscreen(scene_or_path, size=SIZE):
@@ -116,7 +127,7 @@ def test_orbit_moves_the_eye_about_the_up_axis(orbit_run):
 def test_orbit_lines_coherent_frame_to_frame(orbit_run):
     d, _ = orbit_run
     masks = [line_mask(read_png(d / f"f_{i:02d}.png")) for i in range(8)]
-    ious = [tolerant_iou(a, b) for a, b in zip(masks, masks[1:])]
+    ious = [tolerant_iou(a, b) for a, b in itertools.pairwise(masks)]
     assert min(ious) >= 0.9, ious
     # and the masks do change: the view really turns (2 px shifts far from the axis)
     assert tolerant_iou(masks[0], masks[7], tol_px=0) < 0.9
@@ -271,3 +282,17 @@ def test_tessellation_follows_zoom_in_the_background():
     assert cache.update(near, size, block=True)
     assert cache.tol_world < tol0 / 1.5 and cache.entry.mesh.n_triangles > first.mesh.n_triangles
     cache.close()
+
+
+@needs_xvfb
+def test_motion_scale_moving_frames_then_full_resolution_at_rest(tmp_path):
+    # frames 1..3 move (drawn at half resolution, stretched); the last frame is the final picture
+    p = run_view(tmp_path, "--frames", "4", "--orbit", "2", "--motion-scale", "2", "--line-width", str(LINE_WIDTH),
+                 "--keys", "3:v", "--view-file", str(tmp_path / "view.json"), "--screenshot", str(tmp_path / "m.png"),
+                 "--stats", str(tmp_path / "stats.json"))
+    assert p.returncode == 0, p.stderr
+    assert json.loads((tmp_path / "stats.json").read_text())["moving"] == [False, True, True, False]
+    img = read_png(tmp_path / "m.png")
+    ref = offscreen(tmp_path / "view.json")
+    assert img.shape == ref.shape
+    assert (np.abs(img - ref).max(axis=-1) > 24).mean() <= 0.01

@@ -3,4 +3,4 @@
 context and a framebuffer and never know which of the two they draw into."""
 from .window import KEY_NAMES, Window, check_display
 
-__all__ = ["Window", "check_display", "KEY_NAMES"]
+__all__ = ["KEY_NAMES", "Window", "check_display"]

@@ -11,6 +11,7 @@ window; nothing in here knows about G-buffers or shading.
 """
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 import warnings
@@ -124,7 +125,7 @@ class Window:
         try:
             self.wnd = GlfwWindow(title=title, gl_version=(4, 3), size=tuple(int(x) for x in size), resizable=True,
                                   visible=visible, vsync=vsync, samples=0)
-        except Exception as e:  # moderngl-window raises ValueError / plain Exception with a driver message
+        except Exception as e:  # noqa: BLE001 - moderngl-window raises ValueError / plain Exception (driver text)
             err = glfw.get_error()[1] or b""
             glfw.terminate()
             msg = " ".join(f"{e} {err.decode(errors='replace')}".split())
@@ -183,10 +184,8 @@ class Window:
         self.wnd.swap_buffers()
 
     def destroy(self) -> None:
-        try:
+        with contextlib.suppress(Exception):  # terminating twice or after a failed start is harmless
             self.wnd.destroy()
-        except Exception:  # terminating twice or after a failed start is harmless
-            pass
 
     # ------------------------------------------------------------------ events
     def _mods(self, m) -> Modifiers:
