@@ -17,7 +17,7 @@ from gbuffer_npr.bench import Row
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
-import analytic  # noqa: E402
+import analytic
 
 TORUS = os.path.join(bench.CASES, "torus.json")
 
@@ -65,10 +65,10 @@ def test_smoke_rows_are_complete_and_consistent(smoke_run):
             assert 0 <= p <= 1 and 0 <= rc <= 1
             assert f1 == pytest.approx(2 * p * rc / (p + rc) if p + rc else 0, abs=0.02)  # mean over views
     # the image edges at the reference size draw the torus's lines: errors from real geometry
-    e = [r for r in rows if r["method"] == "image edges (GPU)" and r["image_size"] == "256"][0]
+    e = next(r for r in rows if r["method"] == "image edges (GPU)" and r["image_size"] == "256")
     assert float(e["f1"]) >= 0.95 and float(e["p95_px"]) <= 1.0
     # GPU pass and CPU reference give the same masks, hence the same scores
-    c = [r for r in rows if r["method"] == "image edges (CPU reference)" and r["image_size"] == "256"][0]
+    c = next(r for r in rows if r["method"] == "image edges (CPU reference)" and r["image_size"] == "256")
     assert abs(float(c["f1"]) - float(e["f1"])) < 0.01
     data = json.loads((out / "results.json").read_text())
     assert data["plan"] == "smoke" and len(data["rows"]) == len(rows)
