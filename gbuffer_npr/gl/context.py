@@ -117,7 +117,7 @@ class RawGL:
     get_integerv: object
 
     @classmethod
-    def load(cls) -> "RawGL":
+    def load(cls) -> RawGL:
         get = _proc_address_getter()
 
         def fn(name, restype, *argtypes):

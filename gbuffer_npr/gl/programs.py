@@ -7,7 +7,7 @@ from importlib.resources import files
 
 from ..errors import GLError
 
-_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.M)
+_INCLUDE = re.compile(r'^\s*#include\s+"([^"]+)"\s*$', re.MULTILINE)
 
 
 def shader_source(name: str, defines: dict | None = None, _depth: int = 0) -> str:
