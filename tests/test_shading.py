@@ -6,11 +6,11 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+from hard_cases.scenes import sphere
 
 from gbuffer_npr import Camera, Light, Material, Part, Scene, Style
 from gbuffer_npr.render import Renderer
 from gbuffer_npr.shading import diffuse_tone, gooch_tone, two_light_tone
-from hard_cases.scenes import sphere
 
 SIZE = (160, 128)
 KD = (0.7, 0.5, 0.3)
