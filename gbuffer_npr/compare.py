@@ -88,8 +88,8 @@ def _score(edge_px: np.ndarray, line_px: np.ndarray, recall_px: np.ndarray, tol:
         res["recall"] = 1.0
     p, r = res["precision"], res["recall"]
     res["f1"] = 2 * p * r / (p + r) if p + r > 0 else 0.0
-    res["n_edge"] = int(len(edge_px))
-    res["n_line"] = int(len(recall_px))
+    res["n_edge"] = len(edge_px)
+    res["n_line"] = len(recall_px)
     return res
 
 

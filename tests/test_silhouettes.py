@@ -4,6 +4,7 @@ import os
 import xml.etree.ElementTree as ET
 from dataclasses import replace
 
+import analytic
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
@@ -15,8 +16,6 @@ from gbuffer_npr.scene import Part, Scene, Style
 from gbuffer_npr.silhouettes import LineModel, geometric_lines, lines_to_json, lines_to_svg
 from gbuffer_npr.silhouettes.boundaries import build_boundaries, line_mask
 from gbuffer_npr.silhouettes.srfnode import ZERO_COS, SrfNode
-
-import analytic
 
 SHARED = os.path.join(os.path.dirname(__file__), "..", "..", "shared")
 CASES = os.path.join(SHARED, "cases")
@@ -167,7 +166,7 @@ def test_pruning_changes_nothing_and_skips_cells(scenes):
         a = model.silhouettes(cam, SIZE, polish=False, prune=True)
         b = model.silhouettes(cam, SIZE, polish=False, prune=False)
         assert len(a.polylines) == len(b.polylines)
-        key = lambda r: np.sort(np.vstack([p["xyz"] for p in r.polylines]).round(12), axis=0)  # noqa: E731
+        key = lambda r: np.sort(np.vstack([p["xyz"] for p in r.polylines]).round(12), axis=0)
         np.testing.assert_array_equal(key(a), key(b))
         assert a.n_cells_visited < 0.6 * b.n_cells_visited
 
@@ -297,7 +296,7 @@ def test_shared_boundary_drawn_by_dihedral_angle():
         t = np.linspace(spec.t0, spec.t1, 17)
         assert np.all(line_mask([A, B], spec, t, 40.0)) == want40
         assert np.all(line_mask([A, B], spec, t, 10.0)) == want10
-        assert not np.any(line_mask([A, B], spec, t, 40.0)) != want40
+        assert np.any(line_mask([A, B], spec, t, 40.0)) == want40
 
 
 def test_crease_only_where_the_normal_jumps(scenes):

@@ -56,7 +56,7 @@ class LineModel:
     level: object
 
     @classmethod
-    def build(cls, scene, level=3, tile_cells: int = 4) -> "LineModel":
+    def build(cls, scene, level=3, tile_cells: int = 4) -> LineModel:
         surfaces = scene.surfaces
         bm = build_boundaries(surfaces)
         return cls(SrfNode(surfaces, level, tile_cells), bm, build_junctions(surfaces, bm), level)
@@ -173,5 +173,14 @@ def lines_to_json(curves, size) -> dict:
     return {"image_size": [int(size[0]), int(size[1])], "curves": out}
 
 
-__all__ = ["Curve", "LineModel", "geometric_lines", "lines_to_json", "lines_to_svg", "visible_points", "SrfNode",
-           "default_level", "KINDS"]
+__all__ = [
+    "KINDS",
+    "Curve",
+    "LineModel",
+    "SrfNode",
+    "default_level",
+    "geometric_lines",
+    "lines_to_json",
+    "lines_to_svg",
+    "visible_points",
+]

@@ -307,7 +307,7 @@ def build_junctions(surfaces, model: BoundaryModel):
             continue
         (u0, u1), (v0, v1) = sA.domain
         us, vs = np.linspace(u0, u1, JUNCTION_GRID), np.linspace(v0, v1, JUNCTION_GRID)
-        PA, NA = sA.points_normals_grid(us, vs)
+        PA, _ = sA.points_normals_grid(us, vs)
         dd, idx = tree.query(PA.reshape(-1, 3), distance_upper_bound=0.5 * L)
         near = np.isfinite(dd)
         idx = np.where(near, idx, 0)

@@ -24,7 +24,7 @@ class MeshEdges:
     faces: np.ndarray  # (E, 2) the two faces of each edge
 
     @classmethod
-    def build(cls, mesh) -> "MeshEdges":
+    def build(cls, mesh) -> MeshEdges:
         pos, inv = np.unique(mesh.positions, axis=0, return_inverse=True)
         tri = inv.reshape(-1)[mesh.triangles.astype(np.int64)]
         F = len(tri)

@@ -138,7 +138,7 @@ class SrfNode:
         P_all, N_all, UV_all, S_all = [], [], [], []
         corners, cedges = [], []
         ea, eb, edir, eside, esurf = [], [], [], [], []
-        tiles_C, tile_rects, tile_surf = [], [], []
+        tiles_C, tile_surf = [], []
         cell_tile_pairs = []
         self.grids = []
         node_off = edge_off = cell_off = tile_off = 0
@@ -358,8 +358,23 @@ class SrfNode:
 
     def silhouettes(self, camera: Camera, size, polish: bool = True, tol_px: float = 0.1, prune: bool = True,
                     max_iter: int = 16) -> SrfNodeResult:
-        """Silhouette polylines for one view (see the module docstring)."""
-        W, H = size
+        """Silhouette polylines for one view (see the module docstring).
+
+        Parameters
+        ----------
+        camera : Camera
+        size : (W, H)
+        polish : bool
+            Illinois secant along each crossing's cell edge onto E . n = 0.
+        tol_px : float
+            Polish tolerance in pixels.
+        prune : bool
+            Skip tiles whose silhouette-function net has one sign (same result, less work).
+
+        Returns
+        -------
+        SrfNodeResult
+        """
         cells = self.candidate_cells(camera, prune)
         n_visit = int(cells.size)
         empty = SrfNodeResult([], 0, n_visit, self.n_cells)
@@ -423,7 +438,7 @@ class SrfNode:
             if len(idx) < 2:
                 continue
             out.append(dict(xyz=X[idx], uv=uv[idx], surface=surf[idx], closed=bool(closed and len(idx) > 2)))
-        return SrfNodeResult(out, int(len(xedges)), n_visit, self.n_cells)
+        return SrfNodeResult(out, len(xedges), n_visit, self.n_cells)
 
     def _node_values(self, camera, a, b, nodes, cval):
         ia, ib = np.searchsorted(nodes, a), np.searchsorted(nodes, b)
