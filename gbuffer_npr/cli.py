@@ -141,6 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="speed-against-error benchmarks", epilog=EPILOG)
     p.add_argument("--quick", action="store_true", help="a short run (under 3 minutes)")
     p.add_argument("--smoke", action="store_true", help="a tiny run that only checks the report builds (tests)")
+    p.add_argument("--models", help="comma-separated subset of the plan's models (e.g. torus,teapot)")
     p.add_argument("--out", default="bench-out", help="output folder (default bench-out)")
     p.add_argument("--debug", action="store_true")
     p.set_defaults(func=cmd_bench)
