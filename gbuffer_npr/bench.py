@@ -607,7 +607,7 @@ class Suite:
                     self.note(f"pyvista failed: {type(e).__name__}: {e}")
                     break
                 samples += pt.times[0]
-                mask = pt.points[0].min(axis=-1) < 60
+                mask = pt.points[0].min(axis=-1) < 128  # lines over a flat white surface
                 scores.append(score(mask_points(mask, R), refs[k].all_pts))
             if samples:
                 self.add(make_row(m.name, "pyvista add_silhouette", f"{S}x{S}, tess {tol} px", "peer", samples,

@@ -144,14 +144,15 @@ def vtk_silhouettes(positions, triangles, cameras, size, repeats: int = 3) -> Pe
 
 
 def pyvista_frames(positions, triangles, cameras, size, repeats: int = 3) -> PeerTiming:
-    """pyvista off-screen frames with `add_silhouette` (surface plus silhouette lines), time of
-    render + screenshot per view.  Returns the screenshots (H, W, 3) uint8 as `points`."""
+    """pyvista off-screen frames with `add_silhouette` (shaded surface plus silhouette lines), time
+    of render + screenshot per view.  `points` holds, per view, an extra untimed screenshot (H, W, 3)
+    uint8 with the surface flat white, so its dark pixels are the lines as drawn (depth-tested)."""
     import pyvista as pv
 
     faces = np.hstack([np.full((len(triangles), 1), 3, np.int64), np.asarray(triangles, np.int64)]).ravel()
     mesh = pv.PolyData(np.asarray(positions, np.float64), faces)
     p = pv.Plotter(off_screen=True, window_size=tuple(int(x) for x in size))
-    p.add_mesh(mesh, color="white", smooth_shading=True)
+    surface = p.add_mesh(mesh, color="white", smooth_shading=True)
     p.add_silhouette(mesh, color="black", line_width=2)
     times, shots = [], []
     for cam in cameras:
@@ -163,10 +164,13 @@ def pyvista_frames(positions, triangles, cameras, size, repeats: int = 3) -> Pee
         p.render()
         ts = []
         for _ in range(repeats):
-            t, img = _timed(lambda: (p.render(), p.screenshot(return_img=True))[1])
+            t, _ = _timed(lambda: (p.render(), p.screenshot(return_img=True))[1])
             ts.append(t)
         times.append(ts)
-        shots.append(img)
+        surface.prop.lighting = False
+        p.render()
+        shots.append(p.screenshot(return_img=True))
+        surface.prop.lighting = True
     p.close()
     return PeerTiming(times, shots)
 
