@@ -68,6 +68,8 @@ def _style_options(p: argparse.ArgumentParser):
     g.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
     g.add_argument("--lines", help="comma list of line kinds to draw: contour,crease,part (empty: none)")
     g.add_argument("--white-interior", action="store_true", help="draw interior (crease) lines white")
+    g.add_argument("--pixel-lines", action="store_true",
+                   help="draw lines on the contract's nearer pixels instead of the sub-pixel placement")
     g.add_argument("--background", type=_vec3, help="background colour R,G,B in [0, 1]")
     g.add_argument("--light", type=_vec3, help="direction toward the light X,Y,Z")
     g.add_argument("--light-space", choices=["view", "world"], help="light fixed to the camera or the scene")
@@ -92,6 +94,9 @@ def build_parser() -> argparse.ArgumentParser:
     _common(p, scene_optional=False)
     p.add_argument("--crease-angle", type=float, help="crease angle in degrees (default 40)")
     p.add_argument("--cpu", action="store_true", help="use the CPU reference instead of the GPU pass")
+    p.add_argument("--subpixel", action="store_true",
+                   help="extension: put smooth silhouettes on the pixel their crossing falls in (may be the "
+                        "farther pixel) instead of the nearer pixel")
     p.set_defaults(func=cmd_edges)
 
     p = sub.add_parser("silhouettes", help="geometric lines as .json or .svg", epilog=EPILOG)
@@ -192,6 +197,8 @@ def style_from_args(scene, args):
         kw["lines"] = tuple(x for x in args.lines.split(",") if x)
     if getattr(args, "white_interior", False):
         kw["white_interior"] = True
+    if getattr(args, "pixel_lines", False):
+        kw["subpixel_lines"] = False
     st = replace(st, **kw) if kw else st
     if getattr(args, "background", None) is not None:
         scene.background = args.background
@@ -250,7 +257,7 @@ def cmd_edges(args):
     out = _out(args)
     crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
     em = edges_for_scene(scene, cam, args.size, crease_angle=crease, backend="cpu" if args.cpu else "gpu",
-                         tol_px=args.tol_px)
+                         tol_px=args.tol_px, subpixel=args.subpixel)
     if out.lower().endswith(".png"):
         write_png(out, np.where(em.lines, 0, 255).astype(np.uint8))
     else:

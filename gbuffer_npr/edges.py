@@ -15,14 +15,15 @@ mismatches (second differences) to exceed `k` pixel sizes,
 That threshold is a depth step of k pixel footprints, so it does not change with the model's
 scale or distance; a crease with a slope change below k is left to the crease test.
 
-Placement: the nearer pixel of the pair (REFERENCE "mark the nearer one").  With
-``subpixel=True`` (default) a silhouette of a smooth surface is placed on whichever pixel of the
+Placement: the nearer pixel of the pair (CONTRACT section 3, REFERENCE "mark the nearer one"):
+the default, and what `edges` writes.  With ``subpixel=True`` (an extension) a silhouette of a smooth surface is placed on whichever pixel of the
 pair its crossing falls in: near a silhouette g = n . v goes to 0 like the square root of the
 distance to it, so g^2 is extrapolated linearly from the near pixel and its inner neighbour; when
 the zero lies more than half a pixel beyond the near pixel's centre, the farther pixel is marked.
 Likewise a part line or a crease (two sheets meeting with no depth jump) goes on the pixel nearer the crossing
 of the two sides' extrapolated w.  Marking on the near pixel alone puts line pixels up to 1 px
-off the true curve (p95 about 0.93 px on a circle); the sub-pixel choice halves that.
+off the true curve (p95 about 0.93 px on an ideal circle, 1.2-1.3 px measured); the sub-pixel
+choice halves that, at the price of sometimes marking the farther (possibly background) pixel.
 
 The GPU pass (shaders/edges.frag) evaluates the same float32 expressions per pixel; the masks
 agree except where an expression lands within rounding of a threshold (see tests/test_edges.py).
@@ -108,7 +109,7 @@ def _view_dirs(camera, size) -> np.ndarray:
 
 
 def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float = DEPTH_JUMP_PX,
-                 subpixel: bool = True) -> EdgeMaps:
+                 subpixel: bool = False) -> EdgeMaps:
     """Contour, crease and part masks from a G-buffer (CPU reference, vectorised numpy).
 
     Parameters
@@ -120,7 +121,7 @@ def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float =
         Second-difference threshold of the depth test, in pixel footprints (default 8).
     subpixel : bool
         Place smooth silhouettes on the pixel their crossing falls in (see module notes);
-        False marks the nearer pixel always.
+        False (default, the contract) marks the nearer pixel always.
 
     Returns
     -------
@@ -219,7 +220,7 @@ def detect_edges(gb: GBuffer, crease_angle: float = 40.0, depth_jump_px: float =
 
 
 def edges_for_scene(scene, camera=None, size=(1024, 1024), crease_angle: float = 40.0, backend: str = "gpu",
-                    tol_px: float = 0.5, ctx=None, subpixel: bool = True) -> EdgeMaps:
+                    tol_px: float = 0.5, ctx=None, subpixel: bool = False) -> EdgeMaps:
     """Edge masks of a scene: G-buffer, then the GPU pass (default) or the CPU reference.
 
     Parameters

@@ -134,7 +134,7 @@ class Renderer:
             vao = self._quads[id(prog)] = self.ctx.vertex_array(prog, [])
         return vao
 
-    def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = True,
+    def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = False,
                    depth_jump_px: float = DEPTH_JUMP_PX) -> None:
         """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part)."""
         ctx = self.ctx
@@ -296,7 +296,7 @@ class Renderer:
         style = style or scene.style
         cam = self.prepare(scene, camera, size, tol_px, reuse=reuse_mesh)
         self.draw_gbuffer()
-        self.draw_edges(style.crease_angle_deg)
+        self.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
         self.draw_composite(style, framebuffer=framebuffer)
         return cam
 

@@ -70,6 +70,7 @@ class Style:
     lines: tuple = ("contour", "crease", "part")
     white_interior: bool = False
     metal_seed: int = 7
+    subpixel_lines: bool = True  # drawn lines: smooth silhouettes on the pixel their crossing falls in
 
     def __post_init__(self):
         if self.shading not in ("gooch", "phong", "diffuse", "none", "two-light"):

@@ -30,19 +30,29 @@ def gbuffer_of(renderer, scene, camera, size=SIZE, tol_px=0.1):
     return renderer.read_gbuffer()
 
 
-def assert_lines_match(mask, truth_px, what):
-    s = A.score(mask, truth_px, tol=1.5)
-    assert s["precision"] >= 0.98 and s["recall"] >= 0.98 and s["p95_px"] <= 0.75, (what, s)
-    return s
+def assert_lines_match(gb, truth_px, what, attr="lines"):
+    """The contract masks (nearer pixel) and the sub-pixel placement, both against the truth.
+
+    Nearer-pixel marking puts a line pixel's centre up to 1 px from the curve (p95 0.93 px on an
+    ideal circle): it meets precision/recall >= 0.98 at 1.5 px and p95 <= 1.35 px; the sub-pixel
+    extension meets the issue's p95 <= 0.75 px."""
+    em = detect_edges(gb)
+    s = A.score(getattr(em, attr), truth_px, tol=1.5)
+    assert s["precision"] >= 0.98 and s["recall"] >= 0.98 and s["p95_px"] <= 1.35, (what, "nearer", s)
+    fg = gb.id > 0
+    assert np.all(fg[em.contour]), "contract: contour pixels lie on the object (the nearer pixel)"
+    sp = detect_edges(gb, subpixel=True)
+    s2 = A.score(getattr(sp, attr), truth_px, tol=1.5)
+    assert s2["precision"] >= 0.98 and s2["recall"] >= 0.98 and s2["p95_px"] <= 0.75, (what, "subpixel", s2)
+    return em
 
 
 @pytest.mark.parametrize("eye", EYES)
 def test_sphere_lines_are_the_tangency_circle(renderer, eye):
     sc = scene_of({"ball": [sphere()]})
     gb = gbuffer_of(renderer, sc, Camera(eye=eye, fov_y_deg=35))
-    em = detect_edges(gb)
     truth = A.visible_px(A.sphere_silhouette((0, 0, 0), 1.0, gb.camera, SIZE), gb.camera, SIZE, [])
-    assert_lines_match(em.lines, truth, eye)
+    em = assert_lines_match(gb, truth, eye)
     assert not em.crease.any() and not em.part.any()
 
 
@@ -50,20 +60,18 @@ def test_sphere_lines_are_the_tangency_circle(renderer, eye):
 def test_torus_lines_are_its_visible_silhouette(renderer, eye):
     sc = scene_of({"ring": [torus()]})
     gb = gbuffer_of(renderer, sc, Camera(eye=eye, fov_y_deg=40))
-    em = detect_edges(gb)
     occ = [lambda o, d: A.ray_torus(o, d, 1.5, 0.5)]
     truth = np.concatenate([A.visible_px(P, gb.camera, SIZE, occ) for P in A.torus_silhouette(1.5, 0.5, gb.camera, SIZE)])
-    assert_lines_match(em.lines, truth, eye)
+    assert_lines_match(gb, truth, eye)
 
 
 def test_orthographic_torus(renderer):
     sc = scene_of({"ring": [torus()]})
     cam = Camera(eye=(-4.0, 5.0, 2.5), projection="orthographic", ortho_height=4.5)
     gb = gbuffer_of(renderer, sc, cam)
-    em = detect_edges(gb)
     occ = [lambda o, d: A.ray_torus(o, d, 1.5, 0.5)]
     truth = np.concatenate([A.visible_px(P, gb.camera, SIZE, occ) for P in A.torus_silhouette(1.5, 0.5, gb.camera, SIZE)])
-    assert_lines_match(em.lines, truth, "ortho")
+    assert_lines_match(gb, truth, "ortho")
 
 
 @pytest.mark.parametrize("eye", [(0.5, -5.0, 1.5), (3.0, -3.0, 3.0), (-2.0, 4.0, -2.0)])
@@ -78,7 +86,7 @@ def test_two_touching_spheres_as_two_parts(renderer, eye):
     curves = [A.sphere_silhouette(c1, 1.0, cam, SIZE), A.sphere_silhouette(c2, 1.0, cam, SIZE),
               A.circle_curve(cc, n, rad, cam, SIZE)]
     truth = np.concatenate([A.visible_px(P, cam, SIZE, occ) for P in curves])
-    assert_lines_match(em.lines, truth, eye)
+    assert_lines_match(gb, truth, eye)
     # the intersection circle is drawn as a part line (id changes with no depth jump); part
     # pixels may also run a little along a silhouette where it meets the circle (no depth jump yet)
     ring = A.visible_px(curves[2], cam, SIZE, occ)

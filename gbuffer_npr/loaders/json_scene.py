@@ -112,7 +112,7 @@ def parse_style(s, where) -> Style:
             if not isinstance(v, str):
                 raise InputError(f"{where}: {k} must be a string")
             kw[k] = v
-        elif k in ("highlights", "white_interior"):
+        elif k in ("highlights", "white_interior", "subpixel_lines"):
             if not isinstance(v, bool):
                 raise InputError(f"{where}: {k} must be true or false")
             kw[k] = v

@@ -435,8 +435,9 @@ class NurbsSurface:
         knob's top row) adds a constant term n0_b = S_u x S_v(boundary) to the normal near that
         boundary; within 1e-3 of the row it dominates and the normal of the data flips, though the
         surface meant is a clean pole.  There we use S_u x S_v - f(h) n0_b, the normal of the surface
-        with the row collapsed to first order, faded out linearly (f = 1 - h / (ZONE L)) so it joins the
-        exact normal at ZONE of the span.  Exactly collapsed rows (true poles) have n0_b ~ 0: untouched.
+        with the row collapsed to first order (f = 1 - h / (ZONE L)), only at points where the data's
+        normal points against the normal ZONE of a span further inside; everywhere else the exact
+        normal stands.  Exactly collapsed rows (true poles) have n0_b ~ 0: untouched.
         """
         (u0, u1), (v0, v1) = self.domain
         self._degenerate_boundaries()
@@ -462,11 +463,23 @@ class NurbsSurface:
             artefact = (m0 < 1e-2 * m1) & (m0 > 1e-10 * m1)
             if not np.any(artefact):
                 continue
-            idx, n0b = idx[artefact], n0b[:, artefact]
+            idx, n0b, step = idx[artefact], n0b[:, artefact], step[artefact]
             Si = self._rational(self._homog_scattered(u[idx], v[idx], 1), 1)
             raw = _cross(Si[1, 0], Si[0, 1])
+            # only where the data's normal really flips against the normal ZONE of a span inside:
+            # elsewhere the exact normal stands
+            ui = np.clip(u[idx] + (self.ZONE * step if is_u else 0.0), u0, u1)
+            vi = np.clip(v[idx] + (0.0 if is_u else self.ZONE * step), v0, v1)
+            Sn = self._rational(self._homog_scattered(ui, vi, 1), 1)
+            inner = _cross(Sn[1, 0], Sn[0, 1])
+            flips = np.einsum("ij,ij->j", raw, inner) < 0
+            if not np.any(flips):
+                continue
+            idx, n0b, raw, inner = idx[flips], n0b[:, flips], raw[:, flips], inner[:, flips]
             f = 1.0 - h[idx] / (self.ZONE * L[idx])
             mended = raw - f * n0b
+            wrong = np.einsum("ij,ij->j", mended, inner) <= 0
+            mended[:, wrong] = inner[:, wrong]  # never the flipped side
             # keep the caller's scaling (grid callers pass w S_u, w S_v): rescale to its magnitude
             scale = _norm(n[:, idx]) / np.maximum(_norm(mended), 1e-300)
             n[:, idx] = mended * scale
@@ -484,9 +497,36 @@ class NurbsSurface:
             rows = (P[0], P[-1], P[:, 0], P[:, -1])
             cached = tuple(length(r) < 0.05 * size for r in rows)
             self._deg_cache = cached
-            # nearly but not exactly collapsed rows carry an artefact that _mend_near_collapsed removes
-            self._near_collapsed = tuple(1e-12 * size < length(r) < 0.05 * size for r in rows)
+            # A short row that is not a single point is an artefact (the Newell lid knob's) only if the
+            # data's own normal flips between the row and a little way inside; a short but honest edge
+            # (the teaspoon's tip patches) keeps its exact normals.
+            self._near_collapsed = tuple(bool(1e-12 * size < length(r) < 0.05 * size and self._row_flips(k))
+                                         for k, r in enumerate(rows))
+            # rows where S_u x S_v itself is noise or artefact: collapsed to a point, or an artefact row
+            self._limit_rows = tuple(bool(length(r) <= 1e-12 * size) or a for r, a in zip(rows, self._near_collapsed))
         return cached
+
+    def _row_flips(self, k: int) -> bool:
+        """Does S_u x S_v on boundary k (u0, u1, v0, v1) point against itself ZONE of a span inside?"""
+        (u0, u1), (v0, v1) = self.domain
+        t = np.linspace(0.0, 1.0, 33)
+        nu, nv = self.shape
+        if k < 2:
+            ub = np.full(t.size, u0 if k == 0 else u1)
+            vb = v0 + (v1 - v0) * t
+            span = find_span(self.knots_u, self.degree_u, nu, ub)
+            L = self.knots_u[span + 1] - self.knots_u[span]
+            ui, vi = ub + (1 if k == 0 else -1) * self.ZONE * L, vb
+        else:
+            vb = np.full(t.size, v0 if k == 2 else v1)
+            ub = u0 + (u1 - u0) * t
+            span = find_span(self.knots_v, self.degree_v, nv, vb)
+            L = self.knots_v[span + 1] - self.knots_v[span]
+            ui, vi = ub, vb + (1 if k == 2 else -1) * self.ZONE * L
+        Sb = self._rational(self._homog_scattered(ub, vb, 1), 1)
+        Si = self._rational(self._homog_scattered(ui, vi, 1), 1)
+        nb, ni = _cross(Sb[1, 0], Sb[0, 1]), _cross(Si[1, 0], Si[0, 1])
+        return bool(np.any(np.einsum("ij,ij->j", nb, ni) < 0))
 
     def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv):
         """Limit of S_u x S_v moving from (u, v) into the domain along d = (du, dv).
@@ -510,7 +550,18 @@ class NurbsSurface:
         t1 = _cross(S[1, 0], b1) + _cross(a1, S[0, 1])
         t2 = _cross(a1, b1)
         m0, m1, m2 = _norm(n0), _norm(t1), _norm(t2)
-        rel0 = np.where(on_boundary, 1e-2, 1e-8)
+        # boundaries of artefact rows: a zeroth-order term < 1% of the first-order change is the artefact
+        art = self._limit_rows
+        on_art = on_boundary & (((du > 0) & art[0]) | ((du < 0) & art[1]) | ((dv > 0) & art[2]) | ((dv < 0) & art[3]))
+        # Interior points: S_u x S_v loses digits to cancellation only next to a collapsed row (a pole),
+        # where the limit normal is the better answer within ~1e-6 of a span; elsewhere (isolated
+        # singular corners) the computed cross product stays accurate until it is ~1e-13 of its scale.
+        near_row = np.zeros(u.shape, bool)
+        for k, (flag, t, end, L) in enumerate(((art[0], u, u0, Lu), (art[1], u, u1, Lu),
+                                               (art[2], v, v0, Lv), (art[3], v, v1, Lv))):
+            if flag:
+                near_row |= np.abs(t - end) <= 1e-6 * L
+        rel0 = np.where(on_art, 1e-2, np.where(near_row, 1e-8, 1e-13))
         use1 = m0 < rel0 * m1
         use2 = (m0 < 1e-8 * m2) & (m1 < 1e-8 * m2)
         out = n0.copy()

@@ -241,10 +241,13 @@ def teaspoon(ctx=None):
         bad += int(np.sum(~np.isfinite(N).all(-1)))
         unit = max(unit, float(np.abs(np.linalg.norm(N, axis=-1) - 1).max()))
         exact = _fd_normal(s, uu, vv, 1e-7)
+        # the oracle itself is only trusted where it is stable: next to a singular corner (1e-6 away,
+        # |S_v| ~ 1e-7) central differences with h = 1e-7 and 1e-6 disagree by up to 0.1 rad
+        stable = angle(exact, _fd_normal(s, uu, vv, 1e-6)) < 1e-6
         # the normal 5% of the domain toward the centre (the side a smooth surface keeps)
         inner = _fd_normal(s, uu + 0.05 * np.sign(0.5 - uu), vv + 0.05 * np.sign(0.5 - vv), 1e-7)
         flips = np.sum(exact * inner, axis=-1) < 0
-        ok = np.isfinite(exact).all(-1)
+        ok = np.isfinite(exact).all(-1) & stable
         n_flip += int(np.sum(flips & ok))
         dev = max(dev, float(np.max(np.where(ok & ~flips, angle(N, exact), 0.0))))
         wrong_side += int(np.sum(ok & flips & (np.sum(N * inner, axis=-1) <= 0)))
