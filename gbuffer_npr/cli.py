@@ -216,6 +216,17 @@ def style_from_args(scene, args):
     return st
 
 
+def gl_context(args):
+    """The OpenGL context of one command, with the image size checked against the GL maximum
+    and the memory budget before any texture is made (exit 2 naming the limit)."""
+    from .gl import create_context
+    from .limits import check_image_size
+
+    ctx = create_context()
+    check_image_size(args.size, ctx)  # GL maximum first (names the limit), then the budget
+    return ctx
+
+
 def _out(args, default=None):
     out = args.out or default
     if out is None:
@@ -231,7 +242,7 @@ def cmd_render(args):
     scene, cam = load(args)
     style_from_args(scene, args)
     out = _out(args, "render.png")
-    img = render_image(scene, cam, args.size, tol_px=args.tol_px)
+    img = render_image(scene, cam, args.size, tol_px=args.tol_px, ctx=gl_context(args))
     write_png(out, img)
     print(f"wrote {out} ({args.size[0]}x{args.size[1]})")
 
@@ -242,7 +253,7 @@ def cmd_gbuffer(args):
 
     scene, cam = load(args)
     out = _out(args)
-    gb = render_gbuffer(scene, cam, args.size, tol_px=args.tol_px)
+    gb = render_gbuffer(scene, cam, args.size, tol_px=args.tol_px, ctx=gl_context(args))
     write_npz(out, **gb.arrays())
     print(f"wrote {out}")
 
@@ -257,7 +268,7 @@ def cmd_edges(args):
     out = _out(args)
     crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
     em = edges_for_scene(scene, cam, args.size, crease_angle=crease, backend="cpu" if args.cpu else "gpu",
-                         tol_px=args.tol_px, subpixel=args.subpixel)
+                         tol_px=args.tol_px, subpixel=args.subpixel, ctx=gl_context(args))
     if out.lower().endswith(".png"):
         write_png(out, np.where(em.lines, 0, 255).astype(np.uint8))
     else:
@@ -272,7 +283,8 @@ def cmd_silhouettes(args):
     scene, cam = load(args)
     out = _out(args)
     crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
-    curves = geometric_lines(scene, cam, args.size, crease_angle=crease, polish=not args.no_polish)
+    curves = geometric_lines(scene, cam, args.size, crease_angle=crease, polish=not args.no_polish,
+                             ctx=gl_context(args))
     if out.lower().endswith(".svg"):
         write_text(out, lines_to_svg(curves, args.size, scene.style, hidden=args.hidden))
     else:
@@ -287,7 +299,7 @@ def cmd_check(args):
 
     scene, cam = load(args)
     crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
-    res = check(scene, cam, args.size, tol=args.tol, crease_angle=crease, tol_px=args.tol_px)
+    res = check(scene, cam, args.size, tol=args.tol, crease_angle=crease, tol_px=args.tol_px, ctx=gl_context(args))
     if args.json:
         print(json.dumps(res))
     else:
