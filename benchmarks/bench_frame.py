@@ -21,7 +21,7 @@ import statistics
 import time
 
 DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "gbuffer_npr", "data")
-SHARED = "/work/shared/data"
+SHARED = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
 MODELS = ("teapot", "teacup", "teaspoon")
 STAGES = ("tessellation", "gbuffer", "edges_gpu", "edges_cpu", "composite", "readback", "frame")
 

@@ -6,7 +6,6 @@ Each command's handler is a small function `cmd_<name>(args)`; the work is in th
 from __future__ import annotations
 
 import argparse
-import os
 import sys
 import warnings
 
@@ -336,6 +335,7 @@ def main(argv=None) -> int:
             return 2
         with warnings.catch_warnings():
             warnings.simplefilter("default")
+            warnings.formatwarning = _format_warning
             rc = args.func(args)
         return int(rc or 0)
     except SystemExit as e:  # --help
@@ -353,6 +353,10 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("gbuffer-npr: interrupted", file=sys.stderr)
         return 130
+
+
+def _format_warning(message, category, filename, lineno, line=None):
+    return f"gbuffer-npr: warning: {_one_line(str(message))}\n"
 
 
 def _one_line(msg: str) -> str:

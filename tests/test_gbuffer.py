@@ -1,6 +1,8 @@
 """The G-buffer pass against analytic depth and ids, depth precision, and real Newell models."""
 from __future__ import annotations
 
+import os
+
 import analytic as A
 import numpy as np
 import pytest
@@ -12,7 +14,7 @@ from gbuffer_npr.edges import detect_edges
 from gbuffer_npr.gbuffer import CONTRACT_KEYS, GBufferPass, render_gbuffer
 from gbuffer_npr.tessellate import tessellate
 
-DATA = "/work/shared/data"
+DATA = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "..", "shared", "data")
 
 
 def rim_band(fg, px=2):
@@ -53,7 +55,7 @@ def test_sphere_depth_normals_ids_against_analytic(gl_ctx, cam):
 
 
 def test_contract_arrays_and_row_order(gl_ctx):
-    sc = load_scene("/work/shared/cases/sphere.json")
+    sc = load_scene(os.path.join(DATA, "..", "cases", "sphere.json"))
     gb = render_gbuffer(sc, None, (96, 64), ctx=gl_ctx)
     a = gb.arrays()
     assert tuple(a) == CONTRACT_KEYS
@@ -150,7 +152,7 @@ def test_teapot_lid_knob_has_no_false_line(gl_ctx):
 
 def test_gbufferpass_draws_into_a_given_framebuffer(gl_ctx):
     """The preview window hands its own framebuffer: same five targets, same result."""
-    sc = load_scene("/work/shared/cases/torus.json")
+    sc = load_scene(os.path.join(DATA, "..", "cases", "torus.json"))
     size = (80, 60)
     cam = sc.resolved_camera(size)
     mesh = tessellate(sc, cam, size)

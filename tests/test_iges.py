@@ -177,3 +177,17 @@ def test_trim_boundaries_cube_edges():
     want = 7 * 50 + 4 * 35 + 2 * math.pi / 2 * 15
     print(f"boundary length {length:.4f}, want {want:.4f}")
     assert abs(length - want) < 1.0  # runs are extended by one sample at their ends
+
+
+@pytest.mark.parametrize("name", ["occt_hammer.iges", "igesio_single_rounded_cube.igs"])
+def test_check_image_edges_against_trimmed_geometric_lines(name, gl_ctx):
+    """Boundaries come from the trim loops, silhouettes are kept inside them: the image edges and
+    the geometric lines agree (F1 >= 0.95 at 1.5 px, CONTRACT's check)."""
+    from gbuffer_npr.compare import check
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = npr.load_scene(os.path.join(DATA, name))
+    res = check(scene, None, (1024, 768), tol=1.5, ctx=gl_ctx)
+    assert res["f1"] >= 0.95, res
+    assert res["by_kind"]["silhouette"]["precision"] >= 0.95, res

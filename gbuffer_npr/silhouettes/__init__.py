@@ -125,14 +125,26 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
     surfaces = scene.surfaces
     part_of = scene.part_of_surface()
     raw = []  # (kind, dict)
+    trimmed = any(getattr(s, "trim_loops", None) is not None for s in surfaces)
     if "silhouette" in kinds:
         res = model.srfnode.silhouettes(cam, size, polish=polish, tol_px=tol_px)
-        raw += [("silhouette", pl) for pl in res.polylines]
+        pls = res.polylines
+        if trimmed:  # Srf-Node silhouettes only inside the trimmed domains
+            pls = [p for pl in pls for p in _keep_inside_trims(surfaces, pl)]
+        raw += [("silhouette", pl) for pl in pls]
     if "boundary" in kinds or "crease" in kinds:
         lines = sample_lines(surfaces, model.boundaries, cam, size, crease_angle)
-        for ln in lines + junction_lines(model.junctions, crease_angle):
+        if trimmed:
+            # boundaries come from the trim loops (unshared, or shared at an angle); the untrimmed
+            # surfaces' edges lie outside the part.  Knot creases are kept inside the trims.
+            lines = [p for ln in lines if ln["kind"] == "crease" for p in _keep_inside_trims(surfaces, ln)]
+            lines += _trim_boundary_lines(scene, cam, size, crease_angle)
+        else:
+            lines += junction_lines(model.junctions, crease_angle)
+        for ln in lines:
             if ln["kind"] in kinds:
-                ln["surface"] = np.full(len(ln["xyz"]), ln["surface"], np.int64)
+                if np.ndim(ln["surface"]) == 0:
+                    ln["surface"] = np.full(len(ln["xyz"]), ln["surface"], np.int64)
                 raw.append((ln["kind"], ln))
     if not raw:
         return []
@@ -153,6 +165,57 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
         curves.append(Curve(kind=kind, part=int(part_of[sf[0]]), surface=int(sf[0]) + 1, uv=d["uv"], xyz=d["xyz"],
                             px=px[sl], visible=vis[sl], closed=bool(d["closed"]), surfaces=sf + 1, depth=depth[sl]))
     return curves
+
+
+def _keep_inside_trims(surfaces, pl):
+    """Split a polyline dict (xyz, uv, surface per point or one int, closed) into its runs inside the
+    trimmed domains (gbuffer_npr.trim.inside_trim); untrimmed surfaces keep everything."""
+    from ..trim import inside_trim
+
+    n = len(pl["xyz"])
+    sf = np.broadcast_to(np.asarray(pl["surface"], np.int64), (n,))
+    inside = np.ones(n, bool)
+    for k in np.unique(sf):
+        s = surfaces[int(k)]
+        if getattr(s, "trim_loops", None) is None:
+            continue
+        m = sf == k
+        inside[m] = inside_trim(s, pl["uv"][m, 0], pl["uv"][m, 1])
+    if inside.all():
+        return [pl]
+    m = np.concatenate([[False], inside, [False]]).astype(np.int8)
+    starts, ends = np.nonzero(np.diff(m) == 1)[0], np.nonzero(np.diff(m) == -1)[0]
+    out = []
+    for a, b in zip(starts, ends):
+        if b - a >= 2:
+            sl = slice(a, b)
+            out.append(dict(pl, xyz=pl["xyz"][sl], uv=pl["uv"][sl], surface=sf[sl].copy(), closed=False))
+    return out
+
+
+def _trim_boundary_lines(scene, camera, size, crease_angle: float, seg_px: float = 1.0):
+    """Boundary lines from the trim loops (gbuffer_npr.trim.trim_boundary_curves), resampled so
+    points are about seg_px apart in the image; same dicts as `sample_lines`."""
+    from ..trim import clamp_uv, trim_boundary_curves
+
+    surfaces = scene.surfaces
+    out = []
+    for i, run, closed in trim_boundary_curves(scene, crease_angle_deg=crease_angle):
+        s = surfaces[i]
+        uv = clamp_uv(s, np.asarray(run, float))
+        px = camera.project(s.evaluate(uv[:, 0], uv[:, 1]), size)
+        seg = np.linalg.norm(np.diff(px, axis=0), axis=1)
+        seg = np.where(np.isfinite(seg), seg, 1.0)
+        k = np.clip(np.ceil(seg / seg_px), 1, 4096).astype(np.int64)
+        rep = np.repeat(np.arange(len(seg)), k)
+        f = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+        dense = np.vstack([uv[:-1][rep] + (uv[1:][rep] - uv[:-1][rep]) * f[:, None], uv[-1:]])
+        dense = clamp_uv(s, dense)
+        if closed and len(dense) > 2:
+            dense = dense[:-1]
+        xyz = s.evaluate(dense[:, 0], dense[:, 1])
+        out.append(dict(kind="boundary", surface=i, uv=dense, xyz=xyz, closed=bool(closed)))
+    return out
 
 
 def lines_to_json(curves, size) -> dict:
