@@ -400,7 +400,17 @@ class Suite:
         self.notes: list[str] = []
         self.progress = progress or Progress(1)
         self.peer_versions: dict = {}
+        self._welded: dict = {}  # id(mesh) -> (mesh, welded arrays); cleared per model
         self.gl_info = {k: self.ctx.info.get(k, "?") for k in ("GL_RENDERER", "GL_VERSION", "GL_VENDOR")}
+
+    def welded(self, mesh):
+        """Our tessellation with its seams welded (`bench_peers.welded`), as every peer gets it."""
+        from .bench_peers import welded
+
+        hit = self._welded.get(id(mesh))
+        if hit is None or hit[0] is not mesh:
+            hit = self._welded[id(mesh)] = (mesh, welded(mesh.positions, mesh.triangles, mesh.normals))
+        return hit[1]
 
     def note(self, text: str) -> None:
         self.notes.append(text)
@@ -542,8 +552,8 @@ class Suite:
 
             samples, scores = [], []
             for k, cam in enumerate(m.views):
-                mesh = meshes[k]
-                pt = vtk_silhouettes(mesh.positions, mesh.triangles, [cam], size, repeats=self.plan.repeats)
+                P, T, _ = self.welded(meshes[k])
+                pt = vtk_silhouettes(P, T, [cam], size, repeats=self.plan.repeats)
                 samples += pt.times[0]
                 P, conn = pt.points[0]
                 curves = segment_curve(P[conn[:, 0]], P[conn[:, 1]], cam, refs[k].gbuffer, size, tol + 0.1)
@@ -601,7 +611,8 @@ class Suite:
             samples, scores = [], []
             for k, cam in enumerate(m.views):
                 try:
-                    pt = pyvista_frames_isolated(ms[k].positions, ms[k].triangles, [cam], (S, S),
+                    P, T, _ = self.welded(ms[k])
+                    pt = pyvista_frames_isolated(P, T, [cam], (S, S),
                                                  os.path.join(self.out_dir, "pyvista"), repeats=self.plan.repeats)
                 except Exception as e:  # noqa: BLE001 - an optional peer failing is a note, not a crash
                     self.note(f"pyvista failed: {type(e).__name__}: {e}")
@@ -631,7 +642,7 @@ class Suite:
             self.note("Blender Freestyle left out of this plan (about 20 s a frame here); the full run has it")
         # Blender gets the first view's mesh (the tessellation for that view) for all views
         try:
-            res = blender_lines(ms[0].positions, ms[0].triangles, ms[0].normals, m.views, size,
+            res = blender_lines(*self.welded(ms[0]), m.views, size,
                                 os.path.join(self.out_dir, "blender", m.name), modes, repeats=1 if
                                 self.plan.name != "full" else 2)
         except Exception as e:  # noqa: BLE001
@@ -1125,6 +1136,7 @@ def run_suite(plan: Plan, out_dir: str, progress: Progress | None = None) -> tup
             suite.headline_frame(m, refs)
             suite.peers(m, refs, meshes)
             del meshes, refs
+            suite._welded.clear()
         if plan.nurbs_eval:
             suite.nurbs_eval()
         machine = machine_info(suite.gl_info, suite.peer_versions)

@@ -69,6 +69,16 @@ def available(name: str) -> tuple[bool, str]:
     return False, f"unknown peer {name!r}"
 
 
+def welded(positions: np.ndarray, triangles: np.ndarray, normals: np.ndarray | None = None):
+    """Merge exactly coincident vertices (the seams of closed surfaces are duplicated in our
+    tessellation), drop collapsed triangles: the watertight mesh a user would hand a peer.
+    Returns (positions, triangles, normals or None)."""
+    P, first, inv = np.unique(np.asarray(positions, np.float64), axis=0, return_index=True, return_inverse=True)
+    T = inv.reshape(-1)[np.asarray(triangles, np.int64)]
+    ok = (T[:, 0] != T[:, 1]) & (T[:, 1] != T[:, 2]) & (T[:, 0] != T[:, 2])
+    return P, T[ok], (None if normals is None else np.asarray(normals)[first])
+
+
 def _timed(fn):
     t0 = time.perf_counter()
     out = fn()
