@@ -202,6 +202,74 @@ def shared_edges(surfaces, rel_tol: float = 1e-7):
     return out
 
 
+def _project_onto(surface, P, uv0, iters=8):
+    """Closest points of `surface` to P by vectorised Newton steps from uv0 (point inversion,
+    Piegl & Tiller 6.1): returns the distances |S(uv) - P|."""
+    (u0, u1), (v0, v1) = surface.domain
+    uv = uv0.copy()
+    for _ in range(iters):
+        D = surface.derivatives(uv[:, 0], uv[:, 1], 1)
+        r = D[0, 0] - P
+        Su, Sv = D[1, 0], D[0, 1]
+        a = np.einsum("ij,ij->i", Su, Su)
+        b = np.einsum("ij,ij->i", Su, Sv)
+        c = np.einsum("ij,ij->i", Sv, Sv)
+        gu = np.einsum("ij,ij->i", Su, r)
+        gv = np.einsum("ij,ij->i", Sv, r)
+        det = a * c - b * b
+        ok = np.abs(det) > 1e-300
+        du = np.where(ok, (c * gu - b * gv) / np.where(ok, det, 1), 0.0)
+        dv = np.where(ok, (a * gv - b * gu) / np.where(ok, det, 1), 0.0)
+        uv[:, 0] = np.clip(uv[:, 0] - du, u0, u1)
+        uv[:, 1] = np.clip(uv[:, 1] - dv, v0, v1)
+    return np.linalg.norm(surface.evaluate(uv[:, 0], uv[:, 1]) - P, axis=1)
+
+
+def duplicate_surfaces(surfaces, part_of, rel_tol: float = 1e-7) -> set:
+    """Surfaces of a later part that coincide entirely with a surface of an earlier part.
+
+    The same geometry in two parts (a copy, or the same patch parametrised differently) would
+    z-fight: depths agree only to rounding or to the tessellation error, so the winner per pixel
+    would be noise.  Rule: the lower part number wins; the duplicate is not drawn.  Detection:
+    equal bounding boxes, then each surface's 9 x 9 samples lie on the other (Newton projection)
+    within rel_tol of the scene's size.  Returns 0-based indices of the duplicates.
+    """
+    from scipy.spatial import cKDTree
+
+    if len(surfaces) < 2:
+        return set()
+    boxes = np.array([np.concatenate(s.bounds()) for s in surfaces])
+    lo, hi = boxes[:, :3].min(0), boxes[:, 3:].max(0)
+    diag = max(float(np.linalg.norm(hi - lo)), 1e-300)
+    tol = rel_tol * diag
+    tree = cKDTree(boxes / diag)
+    f = np.linspace(0.0, 1.0, 9)
+    samples = {}
+
+    def grid(i):
+        if i not in samples:
+            s = surfaces[i]
+            (u0, u1), (v0, v1) = s.domain
+            U, V = np.meshgrid(u0 + (u1 - u0) * f, v0 + (v1 - v0) * f, indexing="ij")
+            uv = np.stack([U.ravel(), V.ravel()], -1)
+            samples[i] = (uv, s.evaluate(uv[:, 0], uv[:, 1]))
+        return samples[i]
+
+    def on(i, j):  # samples of i lie on j
+        uvj, Pj = grid(j)
+        _, Pi = grid(i)
+        near = cKDTree(Pj).query(Pi)[1]
+        return bool(np.all(_project_onto(surfaces[j], Pi, uvj[near]) <= tol))
+
+    out = set()
+    for a, b in sorted(tree.query_pairs(1e-6)):
+        if part_of[a] == part_of[b] or a in out or b in out:
+            continue
+        if on(a, b) and on(b, a):
+            out.add(b if part_of[b] > part_of[a] else a)
+    return out
+
+
 class _UnionFind:
     def __init__(self, n):
         self.p = list(range(n))
@@ -259,9 +327,15 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
             return tol_px * cam.pixel_size_at(np.maximum(z, near), H)
 
     keep = np.ones(len(surfaces), bool)
+    dup = getattr(scene, "_duplicates_cache", None)  # view-independent: cached on the scene
+    if dup is None or dup[0] != len(surfaces):
+        dup = (len(surfaces), duplicate_surfaces(surfaces, part_of))
+        scene._duplicates_cache = dup
+    for i in dup[1]:
+        keep[i] = False
     if cull and tol_world is None:
         for i, s in enumerate(surfaces):
-            keep[i] = _in_frustum(*s.bounds(), cam, size)
+            keep[i] = keep[i] and _in_frustum(*s.bounds(), cam, size)
     counts = [segment_counts(s, tol_fn) if keep[i] else None for i, s in enumerate(surfaces)]
 
     # surfaces sharing a boundary: same segments per span along it
