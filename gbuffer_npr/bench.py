@@ -987,43 +987,54 @@ def _save_fig(fig, path):
 
 
 def plot_time_vs_error(rows, path, ref_size) -> bool:
+    """One panel per model: time per view against p95 error, one curve per method (same colour in
+    every panel, one legend), the Pareto front of the methods drawing all lines marked."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    models = [m for m in dict.fromkeys(r.model for r in _scored(rows))]
+    scored = [r for r in _scored(rows) if r.method != "image edges (GPU) by mesh size" and r.note != HEADLINE]
+    models = list(dict.fromkeys(r.model for r in scored))
     if not models:
         return False
+    methods = list(dict.fromkeys(r.method for r in scored))
+    cmap = plt.get_cmap("tab20")
+    colour = {m: cmap(i % 20) for i, m in enumerate(methods)}
     n = len(models)
     cols = min(3, n)
-    fig, axes = plt.subplots((n + cols - 1) // cols, cols, figsize=(5.2 * cols, 4.2 * ((n + cols - 1) // cols)),
-                             squeeze=False)
+    nrow = (n + cols - 1) // cols
+    fig, axes = plt.subplots(nrow, cols, figsize=(5.0 * cols, 4.0 * nrow + 1.2), squeeze=False)
+    handles = {}
     for ax, model in zip(axes.ravel(), models):
-        rs = [r for r in _scored(rows) if r.model == model and r.method != "image edges (GPU) by mesh size"
-              and r.note != HEADLINE]
+        rs = [r for r in scored if r.model == model]
         for meth in dict.fromkeys(r.method for r in rs):
             mr = sorted((r for r in rs if r.method == meth), key=lambda r: r.p95_px)
             sil = _group(mr[0]) == SIL
-            ax.plot([max(r.p95_px, 1e-3) for r in mr], [r.time_ms_median for r in mr],
-                    ("o" if mr[0].family == "ours" else "s") + (":" if sil else "-" if mr[0].family == "ours" else "--"),
-                    ms=4, lw=1, label=meth + (" [vs silhouettes]" if sil else ""))
-        rs = [r for r in rs if _group(r) == ALL]
-        pts = [(max(r.p95_px, 1e-3), r.time_ms_median) for r in rs]
+            style = ("o" if mr[0].family == "ours" else "s") + (":" if sil else "-" if mr[0].family == "ours" else "--")
+            (h,) = ax.plot([max(r.p95_px, 1e-3) for r in mr], [r.time_ms_median for r in mr], style, ms=4, lw=1,
+                           color=colour[meth])
+            handles[meth + (" [scored vs silhouettes]" if sil else "") + (" (peer)" if mr[0].family == "peer"
+                                                                          else "")] = h
+        full = [r for r in rs if _group(r) == ALL]
+        pts = [(max(r.p95_px, 1e-3), r.time_ms_median) for r in full]
         fr = pareto(pts)
         if len(fr):
             P = np.asarray(pts)[fr]
-            ax.step(P[:, 0], P[:, 1], where="post", color="k", lw=2.2, alpha=0.35, label="Pareto front (all lines)")
-            ax.plot(P[:, 0], P[:, 1], "k*", ms=9)
+            ax.step(P[:, 0], P[:, 1], where="post", color="k", lw=2.2, alpha=0.3)
+            (h,) = ax.plot(P[:, 0], P[:, 1], "k*", ms=9)
+            handles["Pareto front (methods drawing all lines)"] = h
         ax.set_xscale("log")
         ax.set_yscale("log")
-        ax.set_xlabel(f"p95 error (px at {ref_size})")
+        ax.set_xlabel(f"p95 error (px at {ref_size} x {ref_size})")
         ax.set_ylabel("time per view (ms)")
         ax.set_title(model)
         ax.grid(True, which="both", alpha=0.3)
-        ax.legend(fontsize=6)
     for ax in axes.ravel()[n:]:
         ax.axis("off")
+    fig.legend(list(handles.values()), list(handles.keys()), loc="lower center", ncol=3, fontsize=7,
+               frameon=False)
+    fig.tight_layout(rect=(0, 0.04 + 0.02 * math.ceil(len(handles) / 3), 1, 1))
     _save_fig(fig, path)
     plt.close(fig)
     return True
