@@ -40,7 +40,18 @@ import numpy as np
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 REPO = os.path.dirname(HERE)
-SHARED = os.path.join(os.path.dirname(REPO), "shared")
+
+
+def _shared_dir() -> str:
+    """The project's shared/ folder (models and cases): $GBUFFER_NPR_SHARED, ../shared next to the
+    checkout, or /work/shared."""
+    for d in (os.environ.get("GBUFFER_NPR_SHARED"), os.path.join(os.path.dirname(REPO), "shared"), "/work/shared"):
+        if d and os.path.isdir(os.path.join(d, "cases")):
+            return d
+    return os.path.join(os.path.dirname(REPO), "shared")
+
+
+SHARED = _shared_dir()
 DATA = os.path.join(SHARED, "data")
 CASES = os.path.join(SHARED, "cases")
 TOL_PX = 1.5  # match tolerance of precision / recall / F1 (px of the reference image)
@@ -192,12 +203,10 @@ def many_parts_scene(n: int = 5):
     """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 6 and 1024 x
     1024, 0.1 px tessellation gives over a million triangles).  Each object is scaled to a unit
     box; the scene is JSON-equivalent (`scene_json`)."""
-    from .loaders import load_default_scene, load_scene
+    from .loaders import load_default_scene
     from .scene import Material, Part, Scene
 
-    sources = [load_default_scene(), load_scene(os.path.join(DATA, "newell_teacup_schneider1990.txt")),
-               load_scene(os.path.join(DATA, "newell_teaspoon_schneider1990.txt")),
-               load_scene(os.path.join(CASES, "torus.json"))]
+    sources = [load_default_scene()] + [load_model_scene(n) for n in ("teacup", "teaspoon", "torus")]
     rng = np.random.default_rng(7)
     parts = []
     for i in range(n):
@@ -225,15 +234,23 @@ def scene_json(scene) -> dict:
     return {"format": "gbuffer-npr-scene", "version": 1, "parts": parts}
 
 
+def _model_file(path: str) -> str:
+    if not os.path.exists(path):
+        from .errors import InputError
+
+        raise InputError(f"bench: model file {path} not found (set GBUFFER_NPR_SHARED to the shared/ folder)")
+    return path
+
+
 def load_model_scene(name: str, big_grid: int = 5):
     from .loaders import load_default_scene, load_scene
 
     if name == "teapot":
         return load_default_scene()
     if name in ("teacup", "teaspoon"):
-        return load_scene(os.path.join(DATA, f"newell_{name}_schneider1990.txt"))
+        return load_scene(_model_file(os.path.join(DATA, f"newell_{name}_schneider1990.txt")))
     if name == "torus":
-        return load_scene(os.path.join(CASES, "torus.json"))
+        return load_scene(_model_file(os.path.join(CASES, "torus.json")))
     if name == "many-parts":
         return many_parts_scene(big_grid)
     raise ValueError(f"unknown benchmark model {name!r}")
