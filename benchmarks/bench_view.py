@@ -80,7 +80,7 @@ def offscreen_run(size, frames, orbit):
         r.draw_gbuffer(fitted, size)
         ctx.finish()
         t1 = time.perf_counter()
-        r.draw_edges(style.crease_angle_deg)
+        r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
         ctx.finish()
         t2 = time.perf_counter()
         r.draw_composite(style)
