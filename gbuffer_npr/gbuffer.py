@@ -67,24 +67,30 @@ def projection_matrix(camera: Camera, size) -> np.ndarray:
 
 
 class GBufferTargets:
-    """The render targets of one image size: R32F depth, RGBA32F normal, R32UI part and surface,
-    RG32F uv, and a 32-bit float depth attachment."""
+    """The render targets of one image size, packed for the full-screen passes that read them:
+    RGBA32F geom (unit normal, linear view depth -z: one fetch per neighbour), R32UI part and
+    surface, RG32F uv, and a 32-bit float depth attachment.
+
+    Only `part` and the depth buffer are cleared per frame (`clear_fbo`): the other targets are
+    meaningful only where part != 0 (CONTRACT: part 0 is background), and llvmpipe clears 128-bit
+    formats about 40 times slower than 32-bit ones.
+    """
 
     def __init__(self, ctx, size, raw: RawGL):
         self.size = tuple(int(x) for x in size)
-        self.depth = ctx.texture(self.size, 1, dtype="f4")
-        self.normal = ctx.texture(self.size, 4, dtype="f4")
+        self.geom = ctx.texture(self.size, 4, dtype="f4")
         self.part = ctx.texture(self.size, 1, dtype="u4")
         self.surface = ctx.texture(self.size, 1, dtype="u4")
         self.uv = ctx.texture(self.size, 2, dtype="f4")
-        for t in (self.depth, self.normal, self.part, self.surface, self.uv):
+        for t in (self.geom, self.part, self.surface, self.uv):
             t.filter = (0x2600, 0x2600)  # GL_NEAREST: these are data, never interpolated
         self.zbuffer = raw.depth32f_texture(ctx, self.size)
-        self.fbo = ctx.framebuffer(color_attachments=[self.depth, self.normal, self.part, self.surface, self.uv],
+        self.fbo = ctx.framebuffer(color_attachments=[self.geom, self.part, self.surface, self.uv],
                                    depth_attachment=self.zbuffer)
+        self.clear_fbo = ctx.framebuffer(color_attachments=[self.part], depth_attachment=self.zbuffer)
 
     def release(self):
-        for o in (self.fbo, self.depth, self.normal, self.part, self.surface, self.uv, self.zbuffer):
+        for o in (self.clear_fbo, self.fbo, self.geom, self.part, self.surface, self.uv, self.zbuffer):
             o.release()
 
 
@@ -121,7 +127,8 @@ class GBufferPass:
     def __init__(self, ctx):
         self.ctx = ctx
         self.raw = RawGL.load()
-        self.program = load_program(ctx, "gbuffer.vert", "gbuffer.frag")
+        self.program = load_program(ctx, "gbuffer.vert", "gbuffer_packed.frag")
+        self._classic = None  # the five-target program, for a framebuffer given to draw()
         self.targets: GBufferTargets | None = None
         self._mesh_key = None
         self._buffers: MeshBuffers | None = None
@@ -135,32 +142,42 @@ class GBufferPass:
             self.targets = GBufferTargets(self.ctx, size, self.raw)
         return self.targets
 
-    def upload(self, mesh, camera: Camera) -> MeshBuffers:
-        """Vertex buffers of `mesh` for `camera` (re-used while both stay the same)."""
-        key = (id(mesh), camera)
+    def upload(self, mesh, camera: Camera, program=None) -> MeshBuffers:
+        """Vertex buffers of `mesh` for `camera` (re-used while mesh, camera and program stay)."""
+        program = program or self.program
+        key = (id(mesh), camera, id(program))
         if self._mesh_key != key:
             if self._buffers is not None:
                 self._buffers.release()
-            self._buffers = MeshBuffers(self.ctx, self.program, mesh, camera)
+            self._buffers = MeshBuffers(self.ctx, program, mesh, camera)
             self._mesh_key = key
         return self._buffers
 
     def draw(self, mesh, camera: Camera, size, framebuffer=None) -> None:
         """Render `mesh` seen by `camera` (near/far set) into this pass's targets, or into the given
-        framebuffer (it must have the five colour attachments in this order and a depth buffer)."""
+        framebuffer (it must have the five colour attachments depth R32F, normal RGBA32F, part
+        R32UI, surface R32UI, uv RG32F in this order and a depth buffer; it is cleared whole)."""
         if camera.near is None or camera.far is None:
             raise ValueError("GBufferPass.draw needs a camera with near/far (Camera.fitted)")
         ctx = self.ctx
-        fbo = framebuffer if framebuffer is not None else self.ensure_targets(size).fbo
+        if framebuffer is None:
+            t = self.ensure_targets(size)
+            fbo, clear_fbo, prog = t.fbo, t.clear_fbo, self.program
+        else:
+            if self._classic is None:
+                self._classic = load_program(ctx, "gbuffer.vert", "gbuffer.frag")
+            fbo = clear_fbo = framebuffer
+            prog = self._classic
         self.camera, self.size = camera, tuple(size)
-        fbo.use()
         ctx.viewport = (0, 0, int(size[0]), int(size[1]))
-        fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0)  # integer targets: 0 only; depth 0 = far (reversed-Z)
+        clear_fbo.use()
+        clear_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0)  # integer targets: 0 only; depth 0 = far (reversed-Z)
+        fbo.use()
         if mesh.n_triangles == 0:
             return
-        bufs = self.upload(mesh, camera)
-        self.program["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
-        self.program["u_ortho"].value = bool(camera.is_ortho)
+        bufs = self.upload(mesh, camera, prog)
+        prog["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
+        prog["u_ortho"].value = bool(camera.is_ortho)
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)  # data targets; surfaces are double-sided
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = ">"
@@ -185,9 +202,10 @@ class GBufferPass:
 
         part = rd(t.part, 1, np.uint32)[..., 0]
         fg = part > 0
-        depth = rd(t.depth, 1, np.float32)[..., 0].copy()
+        geom = rd(t.geom, 4, np.float32)
+        depth = geom[..., 3].copy()
         depth[~fg] = np.inf
-        normal = rd(t.normal, 4, np.float32)[..., :3].copy()
+        normal = geom[..., :3].copy()
         normal[~fg] = 0.0
         uv = rd(t.uv, 2, np.float32).copy()
         uv[~fg] = 0.0
@@ -256,6 +274,7 @@ def _release(obj):
 def _gbufferpass_release(self):
     _release(self._buffers)
     _release(self.targets)
+    _release(self._classic)
     self.program.release()
     self._buffers = self.targets = None
 

@@ -117,7 +117,7 @@ class Renderer:
 
     def _bind_gbuffer(self, prog) -> None:
         t = self.gpass.targets
-        units = {"u_depth": t.depth, "u_normal": t.normal, "u_part": t.part, "u_surface": t.surface, "u_uv": t.uv}
+        units = {"u_geom": t.geom, "u_part": t.part, "u_surface": t.surface, "u_uv": t.uv}
         for i, (name, tex) in enumerate(units.items()):
             if name in prog:
                 tex.use(i)

@@ -16,9 +16,10 @@ Px load(ivec2 p) {
     Px r;
     r.id = part_at(p);
     r.fg = r.id != 0u;
-    r.z = r.fg ? depth_at(p) : 0.0;
+    vec4 gm = geom_at(p);
+    r.z = r.fg ? gm.w : 0.0;
     r.w = r.fg ? (u_ortho ? r.z : 1.0 / r.z) : 0.0;
-    r.n = r.fg ? normal_at(p) : vec3(0.0);
+    r.n = r.fg ? gm.xyz : vec3(0.0);
     float g = r.fg ? max(dot(r.n, view_dir(p)), 0.0) : 0.0;
     r.g2 = g * g;
     return r;

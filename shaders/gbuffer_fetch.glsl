@@ -1,7 +1,6 @@
 // Reading the G-buffer targets at integer pixels (GL orientation: row 0 at the bottom).
-// Pixels outside the image read as background.
-uniform sampler2D u_depth;     // R32F view depth -z (0 on background)
-uniform sampler2D u_normal;    // RGBA32F unit normal toward the eye
+// Pixels outside the image read as background; geom is meaningful only where part != 0.
+uniform sampler2D u_geom;      // RGBA32F: unit normal toward the eye, view depth -z
 uniform usampler2D u_part;     // R32UI part number, 0 background
 uniform ivec2 u_size;          // W, H
 uniform bool u_ortho;
@@ -11,9 +10,11 @@ bool inside(ivec2 p) { return p.x >= 0 && p.y >= 0 && p.x < u_size.x && p.y < u_
 
 uint part_at(ivec2 p) { return inside(p) ? texelFetch(u_part, p, 0).r : 0u; }
 
-float depth_at(ivec2 p) { return texelFetch(u_depth, p, 0).r; }
+vec4 geom_at(ivec2 p) { return texelFetch(u_geom, p, 0); }
 
-vec3 normal_at(ivec2 p) { return texelFetch(u_normal, p, 0).xyz; }
+float depth_at(ivec2 p) { return texelFetch(u_geom, p, 0).w; }
+
+vec3 normal_at(ivec2 p) { return texelFetch(u_geom, p, 0).xyz; }
 
 // unit vector from the surface point seen at pixel p toward the eye (view space)
 vec3 view_dir(ivec2 p) {
