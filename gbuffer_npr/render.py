@@ -18,6 +18,7 @@ from .scene import Light, Scene, Style
 from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
 
 TILE = 8  # block size of the composite's line-search early out
+TILE_REACH = 3  # the edge pass flags the tiles within this many pixels of a marked pixel (2 (R + 1) + 1 <= TILE + 1)
 
 
 @dataclass
@@ -45,6 +46,16 @@ def line_widths(style: Style, height: int) -> tuple[np.ndarray, np.ndarray]:
     return w, white
 
 
+def line_radius(widths: np.ndarray, style: Style) -> int:
+    """Half-size of the composite's line search: the largest integer offset k with coverage,
+    i.e. k < w/2 + 1/2 for the widest line w (a line's disc covers a pixel centre at distance
+    d by clamp(w/2 + 1/2 - d, 0, 1)); 'depth' weights may widen lines by thin_ratio > 1."""
+    w = float(widths.max())
+    if style.line_weights == "depth":
+        w *= max(1.0, float(style.thin_ratio))
+    return max(1, int(math.ceil(0.5 * w + 0.5)) - 1)
+
+
 class Renderer:
     """Draws scenes with one GL context: G-buffer, edges and composite passes.
 
@@ -61,7 +72,10 @@ class Renderer:
     def __init__(self, ctx):
         self.ctx = ctx
         self.gpass = GBufferPass(ctx)
-        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag")
+        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag",
+                                      {"TILE": TILE, "TILE_REACH": TILE_REACH, "FULLSCREEN_Z": -1.0})
+        self._cull_fbo = None  # no colour, the G-buffer's depth buffer: passes on the foreground only
+        self._cull_key = None
         self._comp_progs: dict = {}
         self._quads: dict = {}
         self._mesh_cache: dict = {}
@@ -73,6 +87,7 @@ class Renderer:
         self._tile_progs: dict = {}
         self._tiles_tex = None
         self._tiles_fbo = None
+        self._tiles_radius = -1  # the line radius the tile flags cover
         self.scene: Scene | None = None
         self.entry: _MeshEntry | None = None
         self.camera: Camera | None = None
@@ -136,7 +151,11 @@ class Renderer:
 
     def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = False,
                    depth_jump_px: float = DEPTH_JUMP_PX) -> None:
-        """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part)."""
+        """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part).
+
+        It also flags the TILE x TILE blocks within TILE_REACH pixels of a marked pixel (the
+        composite's early out), scattered from the marked pixels with imageStore.
+        """
         ctx = self.ctx
         if self._edges_tex is None or self._edges_tex.size != self.size:
             for o in (self._edges_fbo, self._edges_tex):
@@ -145,6 +164,12 @@ class Renderer:
             self._edges_tex = ctx.texture(self.size, 1, dtype="u1")
             self._edges_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._edges_fbo = ctx.framebuffer(color_attachments=[self._edges_tex])
+        self._ensure_tiles()
+        for fbo in (self._tiles_fbo, self._edges_fbo):
+            fbo.use()
+            fbo.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only; background pixels stay 0
+        self._edges_tex.bind_to_image(0, read=False, write=True)
+        self._tiles_tex.bind_to_image(1, read=False, write=True)
         prog = self.edge_prog
         self._bind_gbuffer(prog)
         W, H = self.size
@@ -153,10 +178,37 @@ class Renderer:
                                     else np.float32(depth_jump_px / cam.focal_px(H)))
         prog["u_cos_crease"].value = float(np.float32(np.cos(np.radians(crease_angle))))
         prog["u_subpixel"].value = bool(subpixel)
-        self._edges_fbo.use()
+        self._foreground_pass(prog)
+        ctx.memory_barrier()  # the edge bits and tile flags are read by texelFetch next
+        self._tiles_radius = TILE_REACH
+
+    def _cull_framebuffer(self):
+        """A framebuffer of the G-buffer's depth buffer alone, depth writes off."""
+        z = self.gpass.targets.zbuffer
+        if self._cull_key is not z:
+            if self._cull_fbo is not None:
+                self._cull_fbo.release()
+            self._cull_fbo = self.ctx.framebuffer(depth_attachment=z)
+            self._cull_fbo.depth_mask = False
+            self._cull_key = z
+        return self._cull_fbo
+
+    def _foreground_pass(self, prog, fbo=None, func: str = "<") -> None:
+        """A full-screen pass (FULLSCREEN_Z -1: window depth 0) depth-tested against the
+        G-buffer's depth buffer: '<' runs it on the foreground only, '==' on the background."""
+        ctx = self.ctx
+        W, H = self.size
+        fbo = fbo or self._cull_framebuffer()
+        fbo.use()
         ctx.viewport = (0, 0, W, H)
-        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+        ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = func
+        try:
+            self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+        finally:
+            ctx.depth_func = "<"
+            ctx.disable(moderngl.DEPTH_TEST)
 
     def read_edge_bits(self) -> np.ndarray:
         W, H = self.size
@@ -204,8 +256,9 @@ class Renderer:
         bg = scene.background if background is None else background
         W, H = self.size
         widths, white = line_widths(style, H)
-        radius = max(1, int(math.ceil(0.5 * float(widths.max()) + 0.5)))
-        self._draw_tiles(radius)
+        radius = line_radius(widths, style)
+        if radius > self._tiles_radius:
+            self._draw_tiles(radius)
         prog = self._composite_program(radius)
         self._bind_gbuffer(prog)
         self._tiles_tex.use(8)
@@ -245,18 +298,24 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
 
-    def _draw_tiles(self, radius: int) -> None:
-        """Flag the TILE x TILE blocks with an edge pixel within `radius` (the composite's early out)."""
-        ctx = self.ctx
+    def _ensure_tiles(self) -> tuple:
         W, H = self.size
         ts = ((W + TILE - 1) // TILE, (H + TILE - 1) // TILE)
         if self._tiles_tex is None or self._tiles_tex.size != ts:
             for o in (self._tiles_fbo, self._tiles_tex):
                 if o is not None:
                     o.release()
-            self._tiles_tex = ctx.texture(ts, 1, dtype="u1")
+            self._tiles_tex = self.ctx.texture(ts, 1, dtype="u1")
             self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-            self._tiles_fbo = ctx.framebuffer(color_attachments=[self._tiles_tex])
+            self._tiles_fbo = self.ctx.framebuffer(color_attachments=[self._tiles_tex])
+        return ts
+
+    def _draw_tiles(self, radius: int) -> None:
+        """Flag the TILE x TILE blocks with an edge pixel within `radius` (the composite's early
+        out), for lines wider than the edge pass's own flags reach."""
+        ctx = self.ctx
+        W, H = self.size
+        ts = self._ensure_tiles()
         prog = self._tile_progs.get(radius)
         if prog is None:
             prog = self._tile_progs[radius] = load_program(ctx, "fullscreen.vert", "line_tiles.frag",
@@ -268,6 +327,7 @@ class Renderer:
         ctx.viewport = (0, 0, ts[0], ts[1])
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+        self._tiles_radius = radius
 
     def _zrange(self) -> tuple:
         """View depth range of the mesh (for the depth line weight), float64 then to float."""
@@ -307,7 +367,7 @@ class Renderer:
         return self.read_image()
 
     def release(self) -> None:
-        for o in (self._edges_fbo, self._edges_tex, self._out_fbo, self._out_tex, *(self._tables or ()),
+        for o in (self._cull_fbo, self._edges_fbo, self._edges_tex, self._out_fbo, self._out_tex, *(self._tables or ()),
                   self._tiles_fbo, self._tiles_tex, *self._tile_progs.values(),
                   *self._quads.values(), *self._comp_progs.values(), self.edge_prog):
             if o is not None:

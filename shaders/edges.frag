@@ -1,17 +1,36 @@
 #version 430
 // Edge masks from G-buffer discontinuities (Saito & Takahashi 1990); the same float32
 // expressions as gbuffer_npr/edges.py (read its module notes for the method).
-// Output bits: 1 contour, 2 crease, 4 part.
+// Output bits: 1 contour, 2 crease, 4 part, stored with imageStore.
+//
+// The pass runs on foreground pixels only (a depth test against the G-buffer's depth buffer,
+// early fragment tests): nearer-pixel marking never marks a background pixel, and a sub-pixel
+// contour placed on a background pixel is stored there by its foreground neighbour, which
+// evaluates the very same pair (bits for both pixels of a pair come out of one evaluation).
+// Background pixels keep the cleared 0.
 #include "gbuffer_fetch.glsl"
 
 uniform float u_thr;        // depth_jump_px / f_px (perspective) or depth_jump_px * ortho_height / H
 uniform float u_cos_crease;
 uniform bool u_subpixel;
 
-layout(location = 0) out uint o_bits;
+layout(early_fragment_tests) in;
+
+#ifndef TILE
+#define TILE 8
+#endif
+#ifndef TILE_REACH
+#define TILE_REACH 3
+#endif
+layout(r8ui, binding = 0) uniform writeonly uimage2D u_edges_img;
+// the composite's early out: every TILE x TILE block within TILE_REACH px of a marked pixel is
+// flagged (scattered from the few marked pixels; a box of 2 (TILE_REACH + 1) + 1 <= TILE + 1
+// pixels spans at most 2 tiles a side, so its 4 corners flag them all)
+layout(r8ui, binding = 1) uniform writeonly uimage2D u_tiles_img;
 
 struct Px { bool fg; float w; float z; float g2; vec3 n; uint id; };
 
+// one pixel from its part number and one RGBA32F texel (normal, depth); g^2 = (n . v)^2
 Px load(ivec2 p) {
     Px r;
     r.id = part_at(p);
@@ -25,10 +44,9 @@ Px load(ivec2 p) {
     return r;
 }
 
-// bits for pixel p (want_p) or q of the pair (p, q) with outer neighbours m (before p) and q2
-// (after q); `valid` false when p or q lies outside the image (the border is no edge)
-uint pair_bits(Px m, Px p, Px q, Px q2, bool valid, bool want_p) {
-    if (!valid) return 0u;
+// bits for both pixels (p, q) of a pair with outer neighbours m (before p) and q2 (after q);
+// `valid` false when p or q lies outside the image (the border is no edge)
+uvec2 pair_bits(Px m, Px p, Px q, Px q2, bool valid) {
     float d = q.w - p.w;
     float eL = m.fg ? abs(d - (p.w - m.w)) : abs(d);
     float eR = q2.fg ? abs(d - (q2.w - q.w)) : abs(d);
@@ -45,9 +63,9 @@ uint pair_bits(Px m, Px p, Px q, Px q2, bool valid, bool want_p) {
         float slope = gi - gn;
         shift = fi && (slope > 0.0) && (gn > 0.5 * slope) && (gn <= 1.5 * slope);
     }
-    bool mine_near = want_p == p_near;    // this pixel is the nearer one of the pair
-    uint bits = 0u;
-    if (disc && (mine_near != shift)) bits |= 1u;
+    uvec2 bits = uvec2(0u);
+    bool mark_p = p_near != shift;   // the contour goes on p, else on q
+    if (disc) bits |= mark_p ? uvec2(1u, 0u) : uvec2(0u, 1u);
     if (both && !jump) {
         // two sheets meeting: the pixel nearer the crossing of both sides' extrapolated w
         bool side_p = p_near;
@@ -56,27 +74,39 @@ uint pair_bits(Px m, Px p, Px q, Px q2, bool valid, bool want_p) {
             float f_q = (p.w + p.w - m.w) - q.w;
             if (m.fg && q2.fg && f_p * f_q < 0.0) side_p = abs(f_p) <= abs(f_q);
         }
-        if (want_p == side_p) {
-            if (dot(p.n, q.n) < u_cos_crease) bits |= 2u;
-            if (p.id != q.id) bits |= 4u;
-        }
+        uint k = (dot(p.n, q.n) < u_cos_crease ? 2u : 0u) | (p.id != q.id ? 4u : 0u);
+        bits |= side_p ? uvec2(k, 0u) : uvec2(0u, k);
     }
-    return bits;
+    return valid ? bits : uvec2(0u);
 }
 
 void main() {
     ivec2 x = ivec2(gl_FragCoord.xy);
-    // a cross-shaped stencil, each pixel loaded once
-    Px c = load(x);
     // CPU pairs: horizontal (c, c+1); vertical (row r, row r+1) top-down = GL (y, y-1)
     const ivec2 H = ivec2(1, 0), V = ivec2(0, -1);
+    // a cross-shaped stencil, each pixel loaded once
+    Px c = load(x);
     Px h_1 = load(x - H), h1 = load(x + H), v_1 = load(x - V), v1 = load(x + V);
-    // every pair holds this pixel and a neighbour: all background, nothing to mark
-    if (!(c.fg || h_1.fg || h1.fg || v_1.fg || v1.fg)) { o_bits = 0u; return; }
     Px h_2 = load(x - 2 * H), h2 = load(x + 2 * H), v_2 = load(x - 2 * V), v2 = load(x + 2 * V);
-    uint bits = pair_bits(h_1, c, h1, h2, inside(x + H), true)
-              | pair_bits(h_2, h_1, c, h1, inside(x - H), false)
-              | pair_bits(v_1, c, v1, v2, inside(x + V), true)
-              | pair_bits(v_2, v_1, c, v1, inside(x - V), false);
-    o_bits = bits;
+    uvec2 r = pair_bits(h_1, c, h1, h2, inside(x + H));     // (c, right)
+    uvec2 l = pair_bits(h_2, h_1, c, h1, inside(x - H));    // (left, c)
+    uvec2 d = pair_bits(v_1, c, v1, v2, inside(x + V));     // (c, below in the CPU's rows)
+    uvec2 u = pair_bits(v_2, v_1, c, v1, inside(x - V));    // (above, c)
+    uint bits = r.x | l.y | d.x | u.y;
+    imageStore(u_edges_img, x, uvec4(bits));
+    // a background neighbour has no fragment of its own: its (sub-pixel contour) bit from here
+    uint spill = 0u;
+    if (!h1.fg && r.y != 0u) imageStore(u_edges_img, x + H, uvec4(r.y));
+    if (!h_1.fg && l.x != 0u) imageStore(u_edges_img, x - H, uvec4(l.x));
+    if (!v1.fg && d.y != 0u) imageStore(u_edges_img, x + V, uvec4(d.y));
+    if (!v_1.fg && u.x != 0u) imageStore(u_edges_img, x - V, uvec4(u.x));
+    spill = (h1.fg ? 0u : r.y) | (h_1.fg ? 0u : l.x) | (v1.fg ? 0u : d.y) | (v_1.fg ? 0u : u.x);
+    if ((bits | spill) != 0u) {
+        const int R = TILE_REACH + 1;   // the spilled bits lie one pixel away
+        ivec2 lo = max(x - R, ivec2(0)) / TILE, hi = min(x + R, u_size - 1) / TILE;
+        imageStore(u_tiles_img, lo, uvec4(1u));
+        imageStore(u_tiles_img, ivec2(hi.x, lo.y), uvec4(1u));
+        imageStore(u_tiles_img, ivec2(lo.x, hi.y), uvec4(1u));
+        imageStore(u_tiles_img, hi, uvec4(1u));
+    }
 }
