@@ -916,7 +916,8 @@ def rows_csv(rows, machine: dict) -> str:
 def report_md(rows, machine, plan: Plan, notes, plots, wall_s: float) -> str:
     L = [f"# gbuffer-npr bench ({plan.name} run)", ""]
     L.append(f"Run took {wall_s:.0f} s. Regenerate: `OPENBLAS_NUM_THREADS=1 gbuffer-npr bench --out DIR`"
-             + (" --quick" if plan.name == "quick" else "") + ".")
+             + {"quick": " --quick", "smoke": " --smoke"}.get(plan.name, "")
+             + (f" --models {','.join(plan.models)}" if plan.name == "full" and plan.models != MODELS else "") + ".")
     L += ["", "## Machine", ""]
     L += [f"- {k}: {v}" for k, v in machine.items()]
     L.append("- GPU: none in this run (no lent device): every GL row ran on Mesa's llvmpipe (CPU rasteriser); "
