@@ -83,6 +83,7 @@ class Renderer:
         self._edges_tex = None
         self._out_fbo = None
         self._out_tex = None
+        self._out_key = None
         self._tables = None
         self._tile_progs: dict = {}
         self._tiles_tex = None
@@ -215,11 +216,13 @@ class Renderer:
         a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
         return np.ascontiguousarray(a[::-1])
 
-    def _composite_program(self, radius: int):
-        prog = self._comp_progs.get(radius)
+    def _composite_program(self, fg: bool, metal: bool):
+        key = (fg, metal)
+        prog = self._comp_progs.get(key)
         if prog is None:
-            prog = self._comp_progs[radius] = load_program(self.ctx, "fullscreen.vert", "composite.frag",
-                                                           {"LINE_RADIUS": radius, "TILE": TILE})
+            prog = self._comp_progs[key] = load_program(
+                self.ctx, "fullscreen.vert", "composite.frag",
+                {"TILE": TILE, "FG_PASS": int(fg), "HAS_METAL": int(metal), "FULLSCREEN_Z": -1.0})
         return prog
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
@@ -259,44 +262,46 @@ class Renderer:
         radius = line_radius(widths, style)
         if radius > self._tiles_radius:
             self._draw_tiles(radius)
-        prog = self._composite_program(radius)
-        self._bind_gbuffer(prog)
-        self._tiles_tex.use(8)
-        prog["u_tiles"].value = 8
         lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
-        self._edges_tex.use(5)
-        prog["u_edges"].value = 5
-        self._tables[0].use(6)
-        prog["u_materials"].value = 6
-        self._tables[1].use(7)
-        prog["u_surfinfo"].value = 7
+        metal = any(p.material.type == "metal" for p in scene.parts)
         vals = {
             "u_light": tuple(lv), "u_mode": SHADING_MODES[style.shading],
             "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
             "u_highlights": bool(style.highlights), "u_shininess": float(style.shininess),
             "u_background": tuple(float(x) for x in bg), "u_kind_width": tuple(widths.tolist()),
             "u_kind_white": tuple(white.tolist()), "u_depth_weight": style.line_weights == "depth",
-            "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(),
+            "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(), "u_radius": radius,
         }
-        for k, v in vals.items():
-            if k in prog:
-                prog[k].value = v
-        if "u_bands" in prog:
-            prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
-        if framebuffer is None:
-            if self._out_tex is None or self._out_tex.size != self.size:
-                for o in (self._out_fbo, self._out_tex):
-                    if o is not None:
-                        o.release()
-                self._out_tex = ctx.texture(self.size, 4, dtype="f1")
-                self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex])
-            framebuffer = self._out_fbo
-        framebuffer.use()
-        ctx.viewport = (0, 0, W, H)
-        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+        if self._out_tex is None or self._out_tex.size != self.size or self._out_key is not self.gpass.targets.zbuffer:
+            for o in (self._out_fbo, self._out_tex):
+                if o is not None:
+                    o.release()
+            self._out_tex = ctx.texture(self.size, 4, dtype="f1")
+            # the G-buffer's depth buffer, read only: the two passes split foreground and background
+            self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex],
+                                            depth_attachment=self.gpass.targets.zbuffer)
+            self._out_fbo.depth_mask = False
+            self._out_key = self.gpass.targets.zbuffer
+        for fg, func in ((True, "<"), (False, "==")):
+            prog = self._composite_program(fg, metal)
+            self._bind_gbuffer(prog)
+            units = {"u_tiles": self._tiles_tex, "u_edges": self._edges_tex, "u_materials": self._tables[0],
+                     "u_surfinfo": self._tables[1]}
+            for i, (name, tex) in enumerate(units.items()):
+                if name in prog:
+                    tex.use(5 + i)
+                    prog[name].value = 5 + i
+            for k, v in vals.items():
+                if k in prog:
+                    prog[k].value = v
+            if "u_bands" in prog:
+                prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
+            self._foreground_pass(prog, self._out_fbo, func)
+        if framebuffer is not None:
+            # the depth-split passes need the G-buffer's depth buffer: drawn here, then copied
+            ctx.copy_framebuffer(framebuffer, self._out_fbo)
 
     def _ensure_tiles(self) -> tuple:
         W, H = self.size

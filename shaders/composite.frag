@@ -1,12 +1,24 @@
 #version 430
 // Composite: tone shading (Gooch / two-light / Phong / diffuse / metal) with white highlights,
 // then anti-aliased lines from the edge masks, widths relative to the image height.
+//
+// Drawn as two full-screen passes depth-tested against the G-buffer's depth buffer (see
+// fullscreen.vert): FG_PASS 1 shades the foreground, FG_PASS 0 fills the background; both draw
+// the lines.  HAS_METAL 0 leaves the metal stripes out (llvmpipe would run them everywhere).
 #include "gbuffer_fetch.glsl"
+
+layout(early_fragment_tests) in;
+#ifndef FG_PASS
+#define FG_PASS 1
+#endif
+#ifndef HAS_METAL
+#define HAS_METAL 1
+#endif
 #include "tone.glsl"
 
-#ifndef LINE_RADIUS
-#define LINE_RADIUS 2
-#endif
+uniform int u_radius;           // line search half-size: a uniform, so the loops are not unrolled and
+                                // stop once no pixel of a SIMD group is left in them (llvmpipe
+                                // runs both sides of a branch, but leaves a loop that has no lanes)
 
 uniform usampler2D u_edges;     // R8UI bits: 1 contour, 2 crease, 4 part
 uniform sampler2D u_uv;         // RG32F
@@ -43,6 +55,7 @@ vec3 shade(ivec2 p, uint part) {
     vec3 c;
     bool spec = u_highlights;
     if (u_mode == 4) return kd;
+#if HAS_METAL
     if (mat.a > 0.5) {          // metal: stripes along the parametric axis of greater curvature
         uint s = texelFetch(u_surface, p, 0).r;
         vec4 info = texelFetch(u_surfinfo, ivec2(int(s), 0), 0);
@@ -57,7 +70,9 @@ vec3 shade(ivec2 p, uint part) {
         float b1 = (i1 == w) ? 1.0 : u_bands[i1];
         c = vec3(mix(b0, b1, x - float(i0)));
         spec = false;
-    } else if (u_mode == 0) {
+    } else
+#endif
+    if (u_mode == 0) {
         c = gooch_tone(nl, kd, u_gooch);
     } else if (u_mode == 1) {
         c = two_light_tone(nl, kd, u_gooch);
@@ -75,13 +90,16 @@ vec3 shade(ivec2 p, uint part) {
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    uint part = texelFetch(u_part, p, 0).r;
-    vec3 c = part == 0u ? u_background : shade(p, part);
+#if FG_PASS
+    vec3 c = shade(p, texelFetch(u_part, p, 0).r);
+#else
+    vec3 c = u_background;
+#endif
     // lines: coverage of a disc of the line's width around every marked pixel centre
     float black = 0.0, white = 0.0;
     if (texelFetch(u_tiles, p / TILE, 0).r == 0u) { o_color = vec4(c, 1.0); return; }
-    for (int dy = -LINE_RADIUS; dy <= LINE_RADIUS; ++dy) {
-        for (int dx = -LINE_RADIUS; dx <= LINE_RADIUS; ++dx) {
+    for (int dy = -u_radius; dy <= u_radius; ++dy) {
+        for (int dx = -u_radius; dx <= u_radius; ++dx) {
             ivec2 q = p + ivec2(dx, dy);
             if (!inside(q)) continue;
             uint bits = texelFetch(u_edges, q, 0).r;
