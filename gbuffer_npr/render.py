@@ -216,13 +216,14 @@ class Renderer:
         a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
         return np.ascontiguousarray(a[::-1])
 
-    def _composite_program(self, fg: bool, metal: bool):
-        key = (fg, metal)
+    def _composite_program(self, fg: bool, metal: bool, depth_weight: bool):
+        key = (fg, metal, depth_weight)
         prog = self._comp_progs.get(key)
         if prog is None:
             prog = self._comp_progs[key] = load_program(
                 self.ctx, "fullscreen.vert", "composite.frag",
-                {"TILE": TILE, "FG_PASS": int(fg), "HAS_METAL": int(metal), "FULLSCREEN_Z": -1.0})
+                {"TILE": TILE, "FG_PASS": int(fg), "HAS_METAL": int(metal), "DEPTH_WEIGHT": int(depth_weight),
+                 "FULLSCREEN_Z": -1.0})
         return prog
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
@@ -271,7 +272,9 @@ class Renderer:
             "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
             "u_highlights": bool(style.highlights), "u_shininess": float(style.shininess),
             "u_background": tuple(float(x) for x in bg), "u_kind_width": tuple(widths.tolist()),
-            "u_kind_white": tuple(white.tolist()), "u_depth_weight": style.line_weights == "depth",
+            "u_kind_white": tuple(white.tolist()),
+            "u_kind_reach": tuple((np.float32(0.5) * widths + np.float32(0.5)).astype(np.float32).tolist()),
+            "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
             "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(), "u_radius": radius,
         }
         if self._out_tex is None or self._out_tex.size != self.size or self._out_key is not self.gpass.targets.zbuffer:
@@ -285,7 +288,7 @@ class Renderer:
             self._out_fbo.depth_mask = False
             self._out_key = self.gpass.targets.zbuffer
         for fg, func in ((True, "<"), (False, "==")):
-            prog = self._composite_program(fg, metal)
+            prog = self._composite_program(fg, metal, style.line_weights == "depth")
             self._bind_gbuffer(prog)
             units = {"u_tiles": self._tiles_tex, "u_edges": self._edges_tex, "u_materials": self._tables[0],
                      "u_surfinfo": self._tables[1]}

@@ -35,7 +35,11 @@ uniform float u_bands[20];
 uniform vec3 u_background;
 uniform vec3 u_kind_width;      // full width in px of contour, crease, part lines (0: not drawn)
 uniform vec3 u_kind_white;      // 1 where that kind is drawn white
-uniform bool u_depth_weight;    // width tapers with depth from 1 to u_thin at u_zrange
+uniform vec3 u_kind_reach;      // 0.5 * width + 0.5 (float32, as the shader would compute it)
+uniform vec3 u_kind_fade;       // min(width, 1)
+#ifndef DEPTH_WEIGHT
+#define DEPTH_WEIGHT 0          // 1: width tapers with depth from 1 to u_thin at u_zrange
+#endif
 uniform float u_thin;
 uniform vec2 u_zrange;
 uniform usampler2D u_tiles;     // 1 where a line lies near this TILE x TILE block
@@ -98,26 +102,26 @@ void main() {
     // lines: coverage of a disc of the line's width around every marked pixel centre
     float black = 0.0, white = 0.0;
     if (texelFetch(u_tiles, p / TILE, 0).r == 0u) { o_color = vec4(c, 1.0); return; }
-    for (int dy = -u_radius; dy <= u_radius; ++dy) {
-        for (int dx = -u_radius; dx <= u_radius; ++dx) {
-            ivec2 q = p + ivec2(dx, dy);
-            if (!inside(q)) continue;
-            uint bits = texelFetch(u_edges, q, 0).r;
-            if (bits == 0u) continue;
-            float dist = length(vec2(dx, dy));
-            float scale = 1.0;
-            if (u_depth_weight) {
-                float z = texelFetch(u_part, q, 0).r == 0u ? u_zrange.y : depth_at(q);
-                float t = clamp((z - u_zrange.x) / max(u_zrange.y - u_zrange.x, 1e-30), 0.0, 1.0);
-                scale = mix(1.0, u_thin, t);
-            }
-            for (int k = 0; k < 3; ++k) {
-                if ((bits & (1u << uint(k))) == 0u || u_kind_width[k] <= 0.0) continue;
-                float w = u_kind_width[k] * scale;   // lines under a pixel wide fade instead
-                float cov = clamp(0.5 * w + 0.5 - dist, 0.0, 1.0) * min(w, 1.0);
-                if (u_kind_white[k] > 0.5) white = max(white, cov); else black = max(black, cov);
-            }
-        }
+    // one loop over the (2r + 1)^2 offsets (a uniform count: not unrolled, so groups of pixels
+    // with no line near leave it after one cheap iteration); the three kinds side by side
+    int side = 2 * u_radius + 1;
+    for (int i = 0; i < side * side; ++i) {
+        ivec2 d = ivec2(i % side, i / side) - u_radius;
+        ivec2 q = p + d;
+        uint bits = inside(q) ? texelFetch(u_edges, q, 0).r : 0u;
+        float dist = length(vec2(d));
+#if DEPTH_WEIGHT
+        float z = texelFetch(u_part, q, 0).r == 0u ? u_zrange.y : depth_at(q);
+        float t = clamp((z - u_zrange.x) / max(u_zrange.y - u_zrange.x, 1e-30), 0.0, 1.0);
+        vec3 w = u_kind_width * mix(1.0, u_thin, t);   // lines under a pixel wide fade instead
+        vec3 cov = clamp(0.5 * w + 0.5 - dist, 0.0, 1.0) * min(w, vec3(1.0));
+#else
+        vec3 cov = clamp(u_kind_reach - dist, 0.0, 1.0) * u_kind_fade;
+#endif
+        cov *= vec3(notEqual(uvec3(bits) & uvec3(1u, 2u, 4u), uvec3(0u))) * vec3(greaterThan(u_kind_width, vec3(0.0)));
+        vec3 cw = cov * u_kind_white, cb = cov - cw;
+        white = max(white, max(cw.x, max(cw.y, cw.z)));
+        black = max(black, max(cb.x, max(cb.y, cb.z)));
     }
     c = mix(c, vec3(1.0), white);
     c = mix(c, vec3(0.0), black);
