@@ -216,7 +216,7 @@ class Renderer:
         a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
         return np.ascontiguousarray(a[::-1])
 
-    def _composite_program(self, fg: bool, metal: bool, depth_weight: bool):
+    def _composite_program(self, fg: int, metal: bool, depth_weight: bool):
         key = (fg, metal, depth_weight)
         prog = self._comp_progs.get(key)
         if prog is None:
@@ -277,17 +277,22 @@ class Renderer:
             "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
             "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(), "u_radius": radius,
         }
-        if self._out_tex is None or self._out_tex.size != self.size or self._out_key is not self.gpass.targets.zbuffer:
-            for o in (self._out_fbo, self._out_tex):
-                if o is not None:
-                    o.release()
-            self._out_tex = ctx.texture(self.size, 4, dtype="f1")
-            # the G-buffer's depth buffer, read only: the two passes split foreground and background
-            self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex],
-                                            depth_attachment=self.gpass.targets.zbuffer)
-            self._out_fbo.depth_mask = False
-            self._out_key = self.gpass.targets.zbuffer
-        for fg, func in ((True, "<"), (False, "==")):
+        if framebuffer is None:
+            if (self._out_tex is None or self._out_tex.size != self.size
+                    or self._out_key is not self.gpass.targets.zbuffer):
+                for o in (self._out_fbo, self._out_tex):
+                    if o is not None:
+                        o.release()
+                self._out_tex = ctx.texture(self.size, 4, dtype="f1")
+                # the G-buffer's depth buffer, read only: the two passes split foreground and background
+                self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex],
+                                                depth_attachment=self.gpass.targets.zbuffer)
+                self._out_fbo.depth_mask = False
+                self._out_key = self.gpass.targets.zbuffer
+            passes = ((1, "<"), (0, "=="))
+        else:
+            passes = ((2, None),)  # a caller's framebuffer has no G-buffer depth: one pass, every pixel
+        for fg, func in passes:
             prog = self._composite_program(fg, metal, style.line_weights == "depth")
             self._bind_gbuffer(prog)
             units = {"u_tiles": self._tiles_tex, "u_edges": self._edges_tex, "u_materials": self._tables[0],
@@ -301,10 +306,13 @@ class Renderer:
                     prog[k].value = v
             if "u_bands" in prog:
                 prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
-            self._foreground_pass(prog, self._out_fbo, func)
-        if framebuffer is not None:
-            # the depth-split passes need the G-buffer's depth buffer: drawn here, then copied
-            ctx.copy_framebuffer(framebuffer, self._out_fbo)
+            if func is None:
+                framebuffer.use()
+                ctx.viewport = (0, 0, W, H)
+                ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+                self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+            else:
+                self._foreground_pass(prog, self._out_fbo, func)
 
     def _ensure_tiles(self) -> tuple:
         W, H = self.size

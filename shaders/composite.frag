@@ -4,7 +4,7 @@
 //
 // Drawn as two full-screen passes depth-tested against the G-buffer's depth buffer (see
 // fullscreen.vert): FG_PASS 1 shades the foreground, FG_PASS 0 fills the background; both draw
-// the lines.  HAS_METAL 0 leaves the metal stripes out (llvmpipe would run them everywhere).
+// the lines.  FG_PASS 2 does both in one pass with no depth test (a framebuffer of the caller's).  HAS_METAL 0 leaves the metal stripes out (llvmpipe would run them everywhere).
 #include "gbuffer_fetch.glsl"
 
 layout(early_fragment_tests) in;
@@ -94,7 +94,10 @@ vec3 shade(ivec2 p, uint part) {
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-#if FG_PASS
+#if FG_PASS == 2
+    uint part = texelFetch(u_part, p, 0).r;   // one pass over every pixel (any framebuffer)
+    vec3 c = part == 0u ? u_background : shade(p, part);
+#elif FG_PASS
     vec3 c = shade(p, texelFetch(u_part, p, 0).r);
 #else
     vec3 c = u_background;

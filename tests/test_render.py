@@ -120,3 +120,21 @@ def test_renderer_draws_into_a_given_framebuffer(gl_ctx):
     mine = np.frombuffer(fbo.read(components=3, alignment=1), np.uint8).reshape(96, 96, 3)[::-1]
     assert np.array_equal(mine, ref)
     r.release()
+
+
+def test_composite_into_a_given_framebuffer_equals_the_offscreen_frame(gl_ctx):
+    """The window's path (one pass into the caller's framebuffer) and the offscreen path (two
+    passes split by the G-buffer's depth) draw the same pixels, sub-pixel lines included."""
+    sc = load_scene(f"{CASES}/torus.json")
+    r = Renderer(gl_ctx)
+    size = (160, 120)
+    ref = r.render(sc, None, size, Style(line_width=3 / 120))
+    tex = gl_ctx.texture(size, 4)
+    fbo = gl_ctx.framebuffer(color_attachments=[tex])
+    r.draw_composite(Style(line_width=3 / 120), framebuffer=fbo)
+    mine = np.frombuffer(fbo.read(components=3, alignment=1), np.uint8).reshape(size[1], size[0], 3)[::-1]
+    fbo.release()
+    tex.release()
+    r.release()
+    assert (ref.min(axis=-1) < 60).sum() > 100  # lines drawn
+    assert np.array_equal(mine, ref)
