@@ -326,9 +326,16 @@ def mask_points(mask: np.ndarray, ref_size: int) -> np.ndarray:
 
 
 def curve_points(curves, ref_size: int) -> np.ndarray:
+    """Points <= PRED_GAP_PX apart along the visible runs of curves, one per 0.1 px cell: a mesh
+    pole makes hundreds of tiny segments at one spot, which would otherwise outweigh whole lines
+    (the scores weigh a drawing by where its lines are, as an edge mask does by pixel)."""
     from .compare import sample_visible
 
-    return sample_visible(curves, (ref_size, ref_size), gap=PRED_GAP_PX)
+    P = sample_visible(curves, (ref_size, ref_size), gap=PRED_GAP_PX)
+    if not len(P):
+        return P
+    _, first = np.unique(np.round(P / 0.1).astype(np.int64), axis=0, return_index=True)
+    return P[np.sort(first)]
 
 
 def segment_curve(xyz_a: np.ndarray, xyz_b: np.ndarray, camera, gbuffer, size, tess_tol_px: float):
@@ -348,11 +355,17 @@ def segment_curve(xyz_a: np.ndarray, xyz_b: np.ndarray, camera, gbuffer, size, t
     return [Curve(kind="silhouette", part=1, surface=1, uv=z, xyz=xyz, px=px, visible=v.ravel())]
 
 
-def score(pred_pts: np.ndarray, ref_pts: np.ndarray) -> dict:
-    """Precision, recall, F1 at TOL_PX and precision-side distances (compare's scorer)."""
+def score(pred_pts: np.ndarray, ref_pts: np.ndarray, recall_pts: np.ndarray | None = None) -> dict:
+    """Precision, recall, F1 at TOL_PX and precision-side distances (compare's scorer).
+
+    Precision and distances are against `ref_pts`, recall against `recall_pts` (default the
+    same): a silhouette-only method is scored for precision against every reference line (a mesh
+    silhouette edge on a sharp boundary lies on a true line) and for recall against the
+    silhouettes, as `compare` scores its per-kind rows."""
     from .compare import _score
 
-    return _score(np.asarray(pred_pts, float).reshape(-1, 2), ref_pts, ref_pts, TOL_PX)
+    rec = ref_pts if recall_pts is None else recall_pts
+    return _score(np.asarray(pred_pts, float).reshape(-1, 2), ref_pts, rec, TOL_PX)
 
 
 def pooled(scores: list) -> dict:
@@ -560,7 +573,7 @@ class Suite:
                 samples += s
                 a, b = seg
                 curves = segment_curve(a, b, cam, refs[k].gbuffer, size, tol + 0.1)
-                scores.append(score(curve_points(curves, R), refs[k].sil_pts))
+                scores.append(score(curve_points(curves, R), refs[k].all_pts, refs[k].sil_pts))
             self.add(make_row(m.name, "mesh silhouettes", f"tess {tol} px", "ours", samples, scores, SIL,
                               image_size=R, triangles=tris, views=len(m.views)))
         ok, ver = self.peer("vtk")
@@ -574,7 +587,7 @@ class Suite:
                 samples += pt.times[0]
                 P, conn = pt.points[0]
                 curves = segment_curve(P[conn[:, 0]], P[conn[:, 1]], cam, refs[k].gbuffer, size, tol + 0.1)
-                scores.append(score(curve_points(curves, R), refs[k].sil_pts))
+                scores.append(score(curve_points(curves, R), refs[k].all_pts, refs[k].sil_pts))
             self.add(make_row(m.name, "VTK vtkPolyDataSilhouette", f"tess {tol} px", "peer", samples, scores,
                               SIL, image_size=R, triangles=tris, views=len(m.views), note=ver))
 
@@ -599,7 +612,7 @@ class Suite:
                                   note="visibility against a given G-buffer"))
             samples, curves = self.time_views(m.views, lambda k, cam, lm=lm: (
                 lambda: geometric_lines(m.scene, cam, size, gbuffer=refs[k].gbuffer, model=lm, kinds=("silhouette",))))
-            scores = [score(curve_points(c, R), refs[k].sil_pts) for k, c in enumerate(curves)]
+            scores = [score(curve_points(c, R), refs[k].all_pts, refs[k].sil_pts) for k, c in enumerate(curves)]
             self.add(make_row(m.name, "Srf-Node + polish, silhouettes only", f"level {L}", "ours", samples, scores,
                               SIL, image_size=R, nodes=len(lm.srfnode.P), views=len(m.views)))
             self.progress.step(f"{m.name}: Srf-Node level {L}")
@@ -931,8 +944,9 @@ def report_md(rows, machine, plan: Plan, notes, plots, wall_s: float) -> str:
            f"{TOL_PX} px, p95 and max = distance from a method's line points to the reference (worst view)."),
           ("- Image methods are scored by their edge-pixel centres scaled to the reference size (a 256 image "
            "cannot be better than its pixels); curve methods by points 0.25 px apart on their visible runs. "
-           "Mesh silhouettes, VTK and 'Srf-Node, silhouettes only' find silhouettes only and are scored against "
-           "the reference silhouettes (a group of their own in the tables)."),
+           "Mesh silhouettes, VTK and 'Srf-Node, silhouettes only' find silhouettes only: their precision and "
+           "distances are against all reference lines (a mesh silhouette edge on a sharp boundary lies on a true "
+           "line), their recall against the reference silhouettes; a group of their own in the tables."),
           ("- Srf-Node per view = silhouettes + boundaries/creases + visibility against a given G-buffer; its "
            "view-independent precompute and the tessellation are rows of their own. Peers get our tessellation "
            "(Blender: a PLY of it), timed inside the tool (Blender: perf_counter around render / depsgraph update)."),
