@@ -468,13 +468,11 @@ class Suite:
         noline = replace(style, lines=())  # the shaded image Canny sees
         for S in self.plan.sizes:
             size = (S, S)
-            tris, cams = 0, []
-            for cam in m.views:
-                cams.append(r.prepare(m.scene, cam, size, tol_px=0.5))
-                tris = max(tris, r.entry.mesh.n_triangles)
+            tris = 0
             res = {"gpu": ([], []), "cpu": ([], []), "frame": ([], []), "canny": ([], [])}
-            for k, cam in enumerate(cams):
-                r.prepare(m.scene, cam, size, tol_px=0.5)
+            for k, view in enumerate(m.views):
+                cam = r.prepare(m.scene, view, size, tol_px=0.5)  # this size's tessellation at 0.5 px
+                tris = max(tris, r.entry.mesh.n_triangles)
 
                 def gpu():
                     r.draw_gbuffer()
@@ -496,9 +494,7 @@ class Suite:
                     return canny_edges(r.read_image())
 
                 for name, fn in (("gpu", gpu), ("cpu", cpu), ("frame", frame), ("canny", canny)):
-                    if name == "cpu" and S > 4096:
-                        continue
-                    s, out = measure(fn, self.plan.repeats, self.plan.budget_s / len(cams))
+                    s, out = measure(fn, self.plan.repeats, self.plan.budget_s / len(m.views))
                     if name in ("gpu", "frame"):
                         r.draw_gbuffer()
                         r.draw_edges(style.crease_angle_deg)
@@ -513,13 +509,13 @@ class Suite:
                 if samples:
                     meth, fam = labels[name]
                     self.add(make_row(m.name, meth, f"{S}x{S}, tess 0.5 px", fam, samples, scores,
-                                      image_size=S, triangles=tris, views=len(cams)))
+                                      image_size=S, triangles=tris, views=len(m.views)))
             self.progress.step(f"{m.name}: image edges {S}x{S}")
 
     # ---- tessellation and mesh-based methods at several tolerances
     def mesh_methods(self, m: Model, refs: list) -> dict:
         """Tessellation, G-buffer edges at the reference size, mesh silhouettes and VTK per
-        tolerance.  Returns {tol: [mesh per view]}."""
+        tolerance.  Returns {peer_tol: [mesh per view]} (the peers' meshes; the others are dropped)."""
         from .edges import EdgeMaps
         from .tessellate import tessellate
 
@@ -530,7 +526,8 @@ class Suite:
         for tol in tols:
             samples, ms = self.time_views(m.views, lambda k, cam, tol=tol: (
                 lambda: tessellate(m.scene, cam, size, tol_px=tol)))
-            meshes[tol] = ms
+            if tol == self.plan.peer_tol:
+                meshes[tol] = ms
             tris = max(x.n_triangles for x in ms)
             self.add(make_row(m.name, "tessellation", f"{tol} px", "ours", samples, image_size=R, triangles=tris,
                               views=len(ms)))
