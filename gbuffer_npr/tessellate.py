@@ -113,16 +113,12 @@ def segment_counts(surface, tol_fn, k=SAMPLES):
     Lu = (bu - au)[:, None]
     Lv = (bv - av)[None, :]
     # Linear interpolation over a triangle of the cell errs by at most max_e (e^T D2 e) / 6 over its
-    # edges e, the diagonal (h_u, h_v) being the worst: (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6.
-    # Split the budget 6 tol: a quarter to each pure term, half to the cross term.
+    # edges e, the diagonal (h_u, h_v) being the worst: E = (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6.
+    # Largest cells with E <= tol: equal pure terms, h_u = a / sqrt(M_uu), h_v = a / sqrt(M_vv),
+    # a^2 = 6 tol / (2 + 2 rho), rho = M_uv / sqrt(M_uu M_vv); a direction with M = 0 takes the
+    # whole span and the other solves the quadratic.  Clamping to the span only lowers E.
+    hu, hv = _cell_sizes(Muu, Muv, Mvv, tol, np.broadcast_to(Lu, tol.shape), np.broadcast_to(Lv, tol.shape))
     with np.errstate(divide="ignore", invalid="ignore"):
-        hu = np.where(Muu > 0, np.sqrt(1.5 * tol / Muu), np.inf)
-        hv = np.where(Mvv > 0, np.sqrt(1.5 * tol / Mvv), np.inf)
-        hu = np.minimum(hu, Lu)
-        hv = np.minimum(hv, Lv)
-        cross = 2 * hu * hv * Muv
-        shrink = np.where(cross > 3 * tol, np.sqrt(3 * tol / np.maximum(cross, 1e-300)), 1.0)
-        hu, hv = hu * shrink, hv * shrink
         cu = np.ceil(Lu / hu - 1e-9)
         cv = np.ceil(Lv / hv - 1e-9)
     cu = np.nan_to_num(cu, nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
@@ -130,6 +126,32 @@ def segment_counts(surface, tol_fn, k=SAMPLES):
     nu_seg = np.clip(cu.max(axis=1), 1, MAX_SEGMENTS_PER_SPAN).astype(int)  # per u span (over all v spans)
     nv_seg = np.clip(cv.max(axis=0), 1, MAX_SEGMENTS_PER_SPAN).astype(int)
     return (au, bu, nu_seg), (av, bv, nv_seg)
+
+
+def _cell_sizes(Muu, Muv, Mvv, tol, Lu, Lv):
+    """Cell sides (h_u, h_v) with (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6 <= tol, per span pair."""
+    budget = 6.0 * tol
+    hu = np.array(Lu, dtype=float, copy=True)
+    hv = np.array(Lv, dtype=float, copy=True)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        both = (Muu > 0) & (Mvv > 0)
+        rho = np.where(both, Muv / np.sqrt(Muu * Mvv), 0.0)
+        a2 = budget / (2.0 + 2.0 * rho)
+        hu = np.where(both, np.sqrt(a2 / Muu), hu)
+        hv = np.where(both, np.sqrt(a2 / Mvv), hv)
+        # one direction straight (M = 0): it spans the whole knot span, the other solves
+        # M h^2 + 2 L M_uv h - budget = 0
+        only_u = (Muu > 0) & ~(Mvv > 0)
+        b = 2.0 * Lv * Muv
+        hu = np.where(only_u, (-b + np.sqrt(b * b + 4 * Muu * budget)) / (2 * Muu), hu)
+        only_v = (Mvv > 0) & ~(Muu > 0)
+        b = 2.0 * Lu * Muv
+        hv = np.where(only_v, (-b + np.sqrt(b * b + 4 * Mvv * budget)) / (2 * Mvv), hv)
+        # both straight, twisted (M_uv > 0, a hyperbolic paraboloid): 2 h_u h_v M_uv <= budget
+        twist = ~(Muu > 0) & ~(Mvv > 0) & (Muv > 0)
+        s = np.where(twist, np.minimum(1.0, np.sqrt(budget / (2 * Lu * Lv * np.where(twist, Muv, 1.0)))), 1.0)
+        hu, hv = hu * s, hv * s
+    return np.minimum(hu, Lu), np.minimum(hv, Lv)
 
 
 def _params(a, b, counts):
