@@ -64,7 +64,7 @@ class Style:
     highlights: bool = True
     shininess: float = 40.0
     line_weights: str = "two"
-    line_width: float = 2.0 / 1024
+    line_width: float = 3.0 / 1024
     thin_ratio: float = 0.5
     crease_angle_deg: float = 40.0
     lines: tuple = ("contour", "crease", "part")

@@ -363,3 +363,21 @@ def test_cli_refuses_an_image_above_the_gl_maximum(tmp_path, scene_file, gl_ctx)
     assert r.returncode == 2, (r.returncode, r.stderr[-1500:])
     assert "GL_MAX" in r.stderr
     assert not out.exists()
+
+
+def test_outputs_get_ordinary_file_modes(tmp_path):
+    """Atomic writes go through mkstemp (0600): the result has the umask's mode, or the old file's."""
+    from gbuffer_npr.io import atomic_write_bytes
+
+    umask = os.umask(0o022)
+    try:
+        p = tmp_path / "new.bin"
+        atomic_write_bytes(str(p), b"x")
+        assert (p.stat().st_mode & 0o777) == 0o644
+        q = tmp_path / "old.bin"
+        q.write_bytes(b"old")
+        q.chmod(0o640)
+        atomic_write_bytes(str(q), b"new")
+        assert (q.stat().st_mode & 0o777) == 0o640 and q.read_bytes() == b"new"
+    finally:
+        os.umask(umask)

@@ -38,10 +38,10 @@ def test_line_width_is_relative_to_image_height(gl_ctx):
     ink = []
     for h in (256, 512):
         img = r.render(sc, None, (h, h), Style(shading="none", highlights=False))
-        ink.append(np.mean(img.max(axis=-1) < 128))
+        ink.append(np.mean(1.0 - img.max(axis=-1) / 255.0))  # integrated darkness (anti-aliased lines)
     r.release()
     assert ink[0] > 0
-    assert 0.75 < ink[0] / ink[1] < 1.4  # black fraction about constant: width ~ height
+    assert 0.8 < ink[0] / ink[1] < 1.25  # ink fraction about constant: width ~ height
 
 
 def test_line_weight_conventions_and_white_interior(gl_ctx):
