@@ -42,9 +42,11 @@ def test_smoke_run_writes_the_report(smoke_run):
         assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", png.name
     assert "torus: reference" in proc.stderr and "[" in proc.stderr  # the progress bar
     report = (out / "report.md").read_text()
-    for text in ("## Machine", "llvmpipe", "OPENBLAS_NUM_THREADS: 1", "GPU: none", "## Fastest method per error level",
+    for text in ("## Machine", "OPENBLAS_NUM_THREADS: 1", "GPU: none", "## Fastest method per error level",
                  "time_vs_error.png"):
         assert text in report, text
+    renderer = next(line for line in report.splitlines() if line.startswith("- gl_renderer:"))
+    assert len(renderer.split(":", 1)[1].strip()) > 2  # the GL renderer string is named
 
 
 def test_smoke_rows_are_complete_and_consistent(smoke_run):
