@@ -327,8 +327,6 @@ def main(argv=None) -> int:
     debug = "--debug" in argv
     try:
         ap = build_parser()
-        if argv and argv[0] == "view" and any(a in argv for a in ("-h", "--help")):
-            pass
         args = ap.parse_args(argv)
         if not getattr(args, "command", None):
             ap.print_help()

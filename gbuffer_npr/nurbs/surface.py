@@ -351,10 +351,9 @@ class NurbsSurface:
                 fixes.append(i0 * Nv + np.nonzero(fix.ravel())[0])
             bad = ~(nn2 > 0) | ~np.isfinite(nn2)
             nn2[bad] = 1.0
-            inv = 1.0 / np.sqrt(nn2)
-            for c in range(3):
-                P_out[i0:i1, :, c] = S[c]
-                N_out[i0:i1, :, c] = n[c] * inv
+            n *= 1.0 / np.sqrt(nn2)
+            P_out[i0:i1] = S.transpose(1, 2, 0)  # one interleaving copy each
+            N_out[i0:i1] = n.transpose(1, 2, 0)
         Nf = N_out.reshape(-1, 3).T  # component-first view
         if fixes:
             idx = np.concatenate(fixes)
@@ -379,29 +378,16 @@ class NurbsSurface:
         sv = find_span(self.knots_v, self.degree_v, nv, v)
         return self.knots_u[su + 1] - self.knots_u[su], self.knots_v[sv + 1] - self.knots_v[sv]
 
-    def _unit_normals(self, u, v, Su, Sv, info=None):
-        """Unit normals from first derivatives (component-first (3, N)), degenerate points mended.
-
-        Su, Sv may be scaled by any common positive factor per point (w for rational surfaces).
-        info: (Lu, Lv, du, dv, us, vs) on grid axes, for tensor grids (u, v are then None).
-        """
+    def _unit_normals(self, u, v, Su, Sv):
+        """Unit normals from first derivatives (component-first (3, N)) at scattered (u, v),
+        degenerate points mended (the tensor-grid path does the same in `points_normals_grid`)."""
         n = _cross(Su, Sv)
         nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
         deg = self._degenerate_boundaries()
-        if info is None:
-            (u0, u1), (v0, v1) = self.domain
-            Lu, Lv = self._span_widths(u, v)
-            du = np.where(u <= u0 + 1e-12 * (u1 - u0), 1.0, np.where(u >= u1 - 1e-12 * (u1 - u0), -1.0, 0.0))
-            dv = np.where(v <= v0 + 1e-12 * (v1 - v0), 1.0, np.where(v >= v1 - 1e-12 * (v1 - v0), -1.0, 0.0))
-        else:  # tensor grid: broadcast axis data, flattened row-major (u slow, v fast)
-            Lu_a, Lv_a, du_a, dv_a, us, vs = info
-            Nu, Nv = len(us), len(vs)
-            Lu = np.repeat(Lu_a, Nv)
-            Lv = np.tile(Lv_a, Nu)
-            du = np.repeat(du_a, Nv)
-            dv = np.tile(dv_a, Nu)
-            u = np.repeat(us, Nv)
-            v = np.tile(vs, Nu)
+        (u0, u1), (v0, v1) = self.domain
+        Lu, Lv = self._span_widths(u, v)
+        du = np.where(u <= u0 + 1e-12 * (u1 - u0), 1.0, np.where(u >= u1 - 1e-12 * (u1 - u0), -1.0, 0.0))
+        dv = np.where(v <= v0 + 1e-12 * (v1 - v0), 1.0, np.where(v >= v1 - 1e-12 * (v1 - v0), -1.0, 0.0))
         # only boundaries whose control row is (nearly) collapsed can need the limit normal
         du = np.where(((du > 0) & deg[0]) | ((du < 0) & deg[1]), du, 0.0)
         dv = np.where(((dv > 0) & deg[2]) | ((dv < 0) & deg[3]), dv, 0.0)
@@ -714,7 +700,13 @@ class NurbsSurface:
 
 def _cross(a, b):
     """Cross product of component-first arrays (3, ...)."""
-    return np.stack([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    t = np.empty(out.shape[1:])
+    for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
+        np.multiply(a[j], b[k], out=out[i])
+        np.multiply(a[k], b[j], out=t)
+        out[i] -= t
+    return out
 
 
 def _norm(a):
