@@ -487,7 +487,8 @@ class SrfNode:
             xn = np.clip(xn, lo[idx], hi[idx])
             step_px = np.abs(xn - x[idx]) * Lpx[idx]
             x[idx] = xn
-            done = (step_px < 0.25 * tol_px) | bad | (np.abs(f) == 0)
+            # converged: the step, or the bracket itself, is below the tolerance on screen
+            done = (step_px < 0.25 * tol_px) | ((hi[idx] - lo[idx]) * Lpx[idx] < tol_px) | bad | (np.abs(f) == 0)
             active[idx[done]] = False
         uv = ua + x[:, None] * (ub - ua)
         X, _ = self.eval_points_normals(surf, uv[:, 0], uv[:, 1], normals=False)
