@@ -17,8 +17,25 @@ from hard_cases.scenes import sphere, write_json_scene
 
 PY = sys.executable
 
+
+def _unloadable_libegl() -> str:
+    """A folder whose libEGL.so.1 / libEGL.so are not libraries: first on LD_LIBRARY_PATH, it makes
+    loading libEGL fail for real, as on a machine without a usable libegl1."""
+    import atexit
+    import shutil
+    import tempfile
+
+    d = tempfile.mkdtemp(prefix="npr-no-egl-")
+    atexit.register(shutil.rmtree, d, True)
+    for name in ("libEGL.so.1", "libEGL.so"):
+        with open(os.path.join(d, name), "w") as f:
+            f.write("not a shared library\n")
+    return d
+
+
 # environment -> what the one-line message must say failed
 BROKEN_EGL = {
+    "libEGL cannot be loaded": ({"LD_LIBRARY_PATH": _unloadable_libegl()}, "libEGL.so.1 not loaded"),
     "no EGL vendor library": ({"__EGL_VENDOR_LIBRARY_FILENAMES": "/nonexistent/vendor.json"}, "found 0 devices"),
     "no DRI driver": ({"LIBGL_DRIVERS_PATH": "/nonexistent", "GALLIUM_DRIVER": "bogus"}, "eglInitialize failed"),
     "GL version too low": ({"MESA_GL_VERSION_OVERRIDE": "3.3"}, "eglCreateContext failed"),
