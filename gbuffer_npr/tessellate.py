@@ -129,28 +129,35 @@ def segment_counts(surface, tol_fn, k=SAMPLES):
 
 
 def _cell_sizes(Muu, Muv, Mvv, tol, Lu, Lv):
-    """Cell sides (h_u, h_v) with (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6 <= tol, per span pair."""
-    budget = 6.0 * tol
-    hu = np.array(Lu, dtype=float, copy=True)
-    hv = np.array(Lv, dtype=float, copy=True)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    """Cell sides (h_u, h_v) with E = h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv <= 6 tol, per span pair.
+
+    Fewest cells = largest h_u h_v on E = 6 tol: with h_u = r h_v that is r / (M_uu r^2 + 2 M_uv r + M_vv),
+    largest at r^2 = M_vv / M_uu (equal pure terms), whatever M_uv.  A side longer than its knot span is
+    cut to the span and the other side re-solved from the quadratic E = 6 tol (a straight, twisted
+    direction - M ~ 0, M_uv > 0 - ends up there).
+    """
+    B = 6.0 * tol
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         both = (Muu > 0) & (Mvv > 0)
-        rho = np.where(both, Muv / np.sqrt(Muu * Mvv), 0.0)
-        a2 = budget / (2.0 + 2.0 * rho)
-        hu = np.where(both, np.sqrt(a2 / Muu), hu)
-        hv = np.where(both, np.sqrt(a2 / Mvv), hv)
-        # one direction straight (M = 0): it spans the whole knot span, the other solves
-        # M h^2 + 2 L M_uv h - budget = 0
-        only_u = (Muu > 0) & ~(Mvv > 0)
-        b = 2.0 * Lv * Muv
-        hu = np.where(only_u, (-b + np.sqrt(b * b + 4 * Muu * budget)) / (2 * Muu), hu)
-        only_v = (Mvv > 0) & ~(Muu > 0)
-        b = 2.0 * Lu * Muv
-        hv = np.where(only_v, (-b + np.sqrt(b * b + 4 * Mvv * budget)) / (2 * Mvv), hv)
-        # both straight, twisted (M_uv > 0, a hyperbolic paraboloid): 2 h_u h_v M_uv <= budget
-        twist = ~(Muu > 0) & ~(Mvv > 0) & (Muv > 0)
-        s = np.where(twist, np.minimum(1.0, np.sqrt(budget / (2 * Lu * Lv * np.where(twist, Muv, 1.0)))), 1.0)
-        hu, hv = hu * s, hv * s
+        mu = np.where(both, Muu, 1.0)
+        mv = np.where(both, Mvv, 1.0)
+        a2 = B / (2.0 + 2.0 * Muv / np.sqrt(mu * mv))
+        # unconstrained optimum; a straight direction (M = 0) is unbounded (inf), the other one is
+        # then found from the quadratic once the straight one is cut to its span (nan: to solve)
+        hu = np.where(both, np.sqrt(a2 / mu), np.where(Muu > 0, np.nan, np.inf))
+        hv = np.where(both, np.sqrt(a2 / mv), np.where(Mvv > 0, np.nan, np.inf))
+
+        def solve(M, c, d):  # M h^2 + 2 c h + d = B for h > 0 (c = M_uv times the other side)
+            disc = np.sqrt(c * c + M * (B - d))
+            h = np.where(M > 0, (disc - c) / np.where(M > 0, M, 1.0), np.where(c > 0, (B - d) / (2 * c), np.inf))
+            return np.where(h > 0, h, np.inf)
+
+        cv = ~(hv <= Lv)  # too long or unbounded: the span, and u re-solved
+        hv = np.where(cv, Lv, hv)
+        hu = np.where(cv | np.isnan(hu), solve(Muu, Muv * hv, Mvv * hv * hv), hu)
+        cu = ~(hu <= Lu)
+        hu = np.where(cu, Lu, hu)
+        hv = np.where(cu, np.minimum(Lv, solve(Mvv, Muv * hu, Muu * hu * hu)), hv)
     return np.minimum(hu, Lu), np.minimum(hv, Lv)
 
 
