@@ -226,6 +226,11 @@ def gl_context(args):
     return ctx
 
 
+def _crease_angle(args, scene) -> float:
+    """--crease-angle, else the scene style's."""
+    return args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+
+
 def _out(args, default=None):
     out = args.out or default
     if out is None:
@@ -265,7 +270,7 @@ def cmd_edges(args):
 
     scene, cam = load(args)
     out = _out(args)
-    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    crease = _crease_angle(args, scene)
     em = edges_for_scene(scene, cam, args.size, crease_angle=crease, backend="cpu" if args.cpu else "gpu",
                          tol_px=args.tol_px, subpixel=args.subpixel, ctx=gl_context(args))
     if out.lower().endswith(".png"):
@@ -281,7 +286,7 @@ def cmd_silhouettes(args):
 
     scene, cam = load(args)
     out = _out(args)
-    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    crease = _crease_angle(args, scene)
     curves = geometric_lines(scene, cam, args.size, crease_angle=crease, polish=not args.no_polish,
                              ctx=gl_context(args))
     if out.lower().endswith(".svg"):
@@ -297,7 +302,7 @@ def cmd_check(args):
     from .compare import check
 
     scene, cam = load(args)
-    crease = args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    crease = _crease_angle(args, scene)
     res = check(scene, cam, args.size, tol=args.tol, crease_angle=crease, tol_px=args.tol_px, ctx=gl_context(args))
     if args.json:
         print(json.dumps(res))

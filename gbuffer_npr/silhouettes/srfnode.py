@@ -404,10 +404,9 @@ class SrfNode:
         ua, ub = self.UV[a], self.UV[b]
         if polish:
             frac, X = self._polish(camera, size, surf, ua, ub, frac, ca, cb, tol_px, max_iter)
-        else:
-            uv = ua + frac[:, None] * (ub - ua)
-            X, _ = self.eval_points_normals(surf, uv[:, 0], uv[:, 1], normals=False)
         uv = ua + frac[:, None] * (ub - ua)
+        if not polish:
+            X, _ = self.eval_points_normals(surf, uv[:, 0], uv[:, 1], normals=False)
         # ---- marching squares: segments between crossings on each cell
         xid = np.searchsorted(xedges, ce)  # crossing index per cell edge (valid where ch)
         two = nch == 2
