@@ -17,8 +17,9 @@ from .gl import load_program
 from .scene import Light, Scene, Style
 from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
 
-TILE = 8  # block size of the composite's line-search early out
-TILE_REACH = 3  # the edge pass flags the tiles within this many pixels of a marked pixel (2 (R + 1) + 1 <= TILE + 1)
+TILE = 8  # block size of the line pass: it draws only the blocks that a line touches
+TILE_REACH = 3  # the line radius the edge pass lists tiles for when not told (widths up to 7 px)
+BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
 
 @dataclass
@@ -72,11 +73,12 @@ class Renderer:
     def __init__(self, ctx):
         self.ctx = ctx
         self.gpass = GBufferPass(ctx)
-        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag",
-                                      {"TILE": TILE, "TILE_REACH": TILE_REACH, "FULLSCREEN_Z": -1.0})
+        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag", {"TILE": TILE, "FULLSCREEN_Z": -1.0})
         self._cull_fbo = None  # no colour, the G-buffer's depth buffer: passes on the foreground only
         self._cull_key = None
         self._comp_progs: dict = {}
+        self._line_progs: dict = {}
+        self._tile_list = None  # line_list.glsl: indirect draw command + listed tiles
         self._quads: dict = {}
         self._mesh_cache: dict = {}
         self._edges_fbo = None
@@ -84,6 +86,7 @@ class Renderer:
         self._out_fbo = None
         self._out_tex = None
         self._out_key = None
+        self._out_clear_fbo = None
         self._tables = None
         self._tile_progs: dict = {}
         self._tiles_tex = None
@@ -151,11 +154,11 @@ class Renderer:
         return vao
 
     def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = False,
-                   depth_jump_px: float = DEPTH_JUMP_PX) -> None:
+                   depth_jump_px: float = DEPTH_JUMP_PX, line_radius: int = TILE_REACH) -> None:
         """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part).
 
-        It also flags the TILE x TILE blocks within TILE_REACH pixels of a marked pixel (the
-        composite's early out), scattered from the marked pixels with imageStore.
+        It also lists the TILE x TILE blocks within `line_radius` (+1) pixels of a marked pixel,
+        the only blocks the composite's line pass draws (line_list.glsl).
         """
         ctx = self.ctx
         if self._edges_tex is None or self._edges_tex.size != self.size:
@@ -169,8 +172,9 @@ class Renderer:
         for fbo in (self._tiles_fbo, self._edges_fbo):
             fbo.use()
             fbo.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only; background pixels stay 0
+        self._reset_tile_list()
         self._edges_tex.bind_to_image(0, read=False, write=True)
-        self._tiles_tex.bind_to_image(1, read=False, write=True)
+        self._tiles_tex.bind_to_image(1, read=True, write=True)
         prog = self.edge_prog
         self._bind_gbuffer(prog)
         W, H = self.size
@@ -179,9 +183,11 @@ class Renderer:
                                     else np.float32(depth_jump_px / cam.focal_px(H)))
         prog["u_cos_crease"].value = float(np.float32(np.cos(np.radians(crease_angle))))
         prog["u_subpixel"].value = bool(subpixel)
+        line_radius = max(int(line_radius), 1)
+        prog["u_reach"].value = line_radius + 1
         self._foreground_pass(prog)
-        ctx.memory_barrier()  # the edge bits and tile flags are read by texelFetch next
-        self._tiles_radius = TILE_REACH
+        ctx.memory_barrier()  # edge bits (texelFetch), the tile list (storage, indirect command) next
+        self._tiles_radius = line_radius
 
     def _cull_framebuffer(self):
         """A framebuffer of the G-buffer's depth buffer alone, depth writes off."""
@@ -216,14 +222,22 @@ class Renderer:
         a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
         return np.ascontiguousarray(a[::-1])
 
-    def _composite_program(self, fg: int, metal: bool, depth_weight: bool):
-        key = (fg, metal, depth_weight)
+    def _composite_program(self, metal: bool, mode: int, highlights: bool):
+        key = (metal, mode, highlights)
         prog = self._comp_progs.get(key)
         if prog is None:
             prog = self._comp_progs[key] = load_program(
                 self.ctx, "fullscreen.vert", "composite.frag",
-                {"TILE": TILE, "FG_PASS": int(fg), "HAS_METAL": int(metal), "DEPTH_WEIGHT": int(depth_weight),
-                 "FULLSCREEN_Z": -1.0})
+                {"HAS_METAL": int(metal), "MODE": int(mode), "HIGHLIGHTS": int(highlights), "FULLSCREEN_Z": -1.0})
+        return prog
+
+    def _line_program(self, depth_weight: bool, radius: int):
+        key = (depth_weight, radius)
+        prog = self._line_progs.get(key)
+        if prog is None:
+            prog = self._line_progs[key] = load_program(
+                self.ctx, "line_tiles.vert", "lines.frag",
+                {"TILE": TILE, "DEPTH_WEIGHT": int(depth_weight), "LINE_RADIUS": int(radius)})
         return prog
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
@@ -252,7 +266,13 @@ class Renderer:
 
     def draw_composite(self, style: Style | None = None, light: Light | None = None, background=None,
                        framebuffer=None) -> None:
-        """Shade and draw lines into `framebuffer` (default: this renderer's RGBA8 target)."""
+        """Shade and draw lines into this renderer's RGBA8 target, then copy it into `framebuffer`
+        when one is given (a window's screen, of this size).
+
+        Three steps, each on the pixels it needs: a clear to the background, the tone pass on the
+        foreground (depth-tested against the G-buffer), and the line pass on the listed tiles
+        (an indirect draw of the tiles the edge pass listed), blended over both.
+        """
         ctx = self.ctx
         scene = self.scene
         style = style or scene.style
@@ -267,82 +287,107 @@ class Renderer:
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
         metal = any(p.material.type == "metal" for p in scene.parts)
-        vals = {
-            "u_light": tuple(lv), "u_mode": SHADING_MODES[style.shading],
-            "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
-            "u_highlights": bool(style.highlights), "u_shininess": float(style.shininess),
-            "u_background": tuple(float(x) for x in bg), "u_kind_width": tuple(widths.tolist()),
-            "u_kind_white": tuple(white.tolist()),
-            "u_kind_reach": tuple((np.float32(0.5) * widths + np.float32(0.5)).astype(np.float32).tolist()),
-            "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
-            "u_thin": float(style.thin_ratio), "u_zrange": self._zrange(), "u_radius": radius,
-        }
-        if framebuffer is None:
-            if (self._out_tex is None or self._out_tex.size != self.size
-                    or self._out_key is not self.gpass.targets.zbuffer):
-                for o in (self._out_fbo, self._out_tex):
-                    if o is not None:
-                        o.release()
-                self._out_tex = ctx.texture(self.size, 4, dtype="f1")
-                # the G-buffer's depth buffer, read only: the two passes split foreground and background
-                self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex],
-                                                depth_attachment=self.gpass.targets.zbuffer)
-                self._out_fbo.depth_mask = False
-                self._out_key = self.gpass.targets.zbuffer
-            passes = ((1, "<"), (0, "=="))
-        else:
-            passes = ((2, None),)  # a caller's framebuffer has no G-buffer depth: one pass, every pixel
-        for fg, func in passes:
-            prog = self._composite_program(fg, metal, style.line_weights == "depth")
-            self._bind_gbuffer(prog)
-            units = {"u_tiles": self._tiles_tex, "u_edges": self._edges_tex, "u_materials": self._tables[0],
-                     "u_surfinfo": self._tables[1]}
-            for i, (name, tex) in enumerate(units.items()):
-                if name in prog:
-                    tex.use(5 + i)
-                    prog[name].value = 5 + i
-            for k, v in vals.items():
-                if k in prog:
-                    prog[k].value = v
-            if "u_bands" in prog:
-                prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
-            if func is None:
-                framebuffer.use()
-                ctx.viewport = (0, 0, W, H)
-                ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-                self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
-            else:
-                self._foreground_pass(prog, self._out_fbo, func)
+        self._ensure_output()
+        self._out_clear_fbo.use()
+        ctx.viewport = (0, 0, W, H)
+        self._out_clear_fbo.clear(*(float(x) for x in bg), 1.0)
+        # tone on the foreground
+        prog = self._composite_program(metal, SHADING_MODES[style.shading], bool(style.highlights))
+        self._bind_gbuffer(prog)
+        for i, (name, tex) in enumerate((("u_materials", self._tables[0]), ("u_surfinfo", self._tables[1]))):
+            if name in prog:
+                tex.use(5 + i)
+                prog[name].value = 5 + i
+        for k, v in {"u_light": tuple(lv), "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
+                     "u_shininess": float(style.shininess)}.items():
+            if k in prog:
+                prog[k].value = v
+        if "u_bands" in prog:
+            prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
+        self._foreground_pass(prog, self._out_fbo, "<")
+        # lines on the listed tiles
+        if float(widths.max()) > 0.0:
+            self._draw_lines(style, widths, white, radius)
+        if framebuffer is not None:
+            ctx.copy_framebuffer(framebuffer, self._out_clear_fbo)
+
+    def _ensure_output(self) -> None:
+        ctx = self.ctx
+        if (self._out_tex is None or self._out_tex.size != self.size
+                or self._out_key is not self.gpass.targets.zbuffer):
+            for o in (self._out_fbo, self._out_clear_fbo, self._out_tex):
+                if o is not None:
+                    o.release()
+            self._out_tex = ctx.texture(self.size, 4, dtype="f1")
+            # the G-buffer's depth buffer, read only: the tone pass runs on the foreground alone
+            self._out_fbo = ctx.framebuffer(color_attachments=[self._out_tex],
+                                            depth_attachment=self.gpass.targets.zbuffer)
+            self._out_fbo.depth_mask = False
+            self._out_clear_fbo = ctx.framebuffer(color_attachments=[self._out_tex])
+            self._out_key = self.gpass.targets.zbuffer
+
+    def _draw_lines(self, style: Style, widths, white, radius: int) -> None:
+        ctx = self.ctx
+        W, H = self.size
+        prog = self._line_program(style.line_weights == "depth", radius)
+        self._bind_gbuffer(prog)
+        self._edges_tex.use(5)
+        prog["u_edges"].value = 5
+        vals = {"u_kind_width": tuple(widths.tolist()), "u_kind_white": tuple(white.tolist()),
+                "u_kind_reach": tuple((np.float32(0.5) * widths + np.float32(0.5)).astype(np.float32).tolist()),
+                "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
+                "u_thin": float(style.thin_ratio), "u_zrange": self._zrange()}
+        for k, v in vals.items():
+            if k in prog:
+                prog[k].value = v
+        self._tile_list.bind_to_storage_buffer(0)
+        self._out_clear_fbo.use()
+        ctx.viewport = (0, 0, W, H)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        ctx.enable(moderngl.BLEND)
+        ctx.blend_func = BLEND_LINES
+        try:
+            self._quad(prog).render_indirect(self._tile_list, moderngl.TRIANGLES, count=1)
+        finally:
+            ctx.disable(moderngl.BLEND)
+            ctx.blend_func = moderngl.DEFAULT_BLENDING
 
     def _ensure_tiles(self) -> tuple:
         W, H = self.size
         ts = ((W + TILE - 1) // TILE, (H + TILE - 1) // TILE)
         if self._tiles_tex is None or self._tiles_tex.size != ts:
-            for o in (self._tiles_fbo, self._tiles_tex):
+            for o in (self._tiles_fbo, self._tiles_tex, self._tile_list):
                 if o is not None:
                     o.release()
-            self._tiles_tex = self.ctx.texture(ts, 1, dtype="u1")
+            self._tiles_tex = self.ctx.texture(ts, 1, dtype="u4")
             self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._tiles_fbo = self.ctx.framebuffer(color_attachments=[self._tiles_tex])
+            self._tile_list = self.ctx.buffer(reserve=16 + 4 * ts[0] * ts[1])
         return ts
 
+    def _reset_tile_list(self) -> None:
+        """An empty list: DrawArraysIndirectCommand (6 vertices, 0 instances, 0, 0)."""
+        self._tile_list.write(np.array([6, 0, 0, 0], np.uint32).tobytes())
+        self._tile_list.bind_to_storage_buffer(0)
+
     def _draw_tiles(self, radius: int) -> None:
-        """Flag the TILE x TILE blocks with an edge pixel within `radius` (the composite's early
-        out), for lines wider than the edge pass's own flags reach."""
+        """List the TILE x TILE blocks with an edge pixel within `radius` for the line pass, for
+        lines wider than the edge pass listed tiles for."""
         ctx = self.ctx
-        W, H = self.size
         ts = self._ensure_tiles()
         prog = self._tile_progs.get(radius)
         if prog is None:
             prog = self._tile_progs[radius] = load_program(ctx, "fullscreen.vert", "line_tiles.frag",
                                                            {"LINE_RADIUS": radius, "TILE": TILE})
+        self._reset_tile_list()
         self._edges_tex.use(5)
         prog["u_edges"].value = 5
-        prog["u_size"].value = (W, H)
+        prog["u_size"].value = tuple(self.size)
         self._tiles_fbo.use()
         ctx.viewport = (0, 0, ts[0], ts[1])
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
+        ctx.memory_barrier()
         self._tiles_radius = radius
 
     def _zrange(self) -> tuple:
@@ -372,7 +417,8 @@ class Renderer:
         style = style or scene.style
         cam = self.prepare(scene, camera, size, tol_px, reuse=reuse_mesh)
         self.draw_gbuffer()
-        self.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
+        self.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines,
+                        line_radius=line_radius(line_widths(style, self.size[1])[0], style))
         self.draw_composite(style, framebuffer=framebuffer)
         return cam
 
@@ -383,9 +429,9 @@ class Renderer:
         return self.read_image()
 
     def release(self) -> None:
-        for o in (self._cull_fbo, self._edges_fbo, self._edges_tex, self._out_fbo, self._out_tex, *(self._tables or ()),
-                  self._tiles_fbo, self._tiles_tex, *self._tile_progs.values(),
-                  *self._quads.values(), *self._comp_progs.values(), self.edge_prog):
+        for o in (self._cull_fbo, self._edges_fbo, self._edges_tex, self._out_fbo, self._out_clear_fbo, self._out_tex,
+                  *(self._tables or ()), self._tiles_fbo, self._tiles_tex, self._tile_list, *self._tile_progs.values(),
+                  *self._quads.values(), *self._comp_progs.values(), *self._line_progs.values(), self.edge_prog):
             if o is not None:
                 o.release()
         self.gpass.release()

@@ -20,7 +20,11 @@ from .camera import Camera
 from .errors import ResourceError
 from .scene import Scene
 
-SAFETY = 1.5  # factor on the sampled second-derivative maxima
+# factor on the sampled second-derivative maxima.  The samples include the span ends, where the
+# norm of a bicubic's S_uu (linear in u) and S_vv peak, and the bound itself is loose (measured
+# error <= 0.41 of the tolerance on the Newell set, torus and sphere at 1.0; <= 0.28 at 1.5, which
+# cost 1.5x the triangles: tests/test_tessellate.py measures it against dense sampling)
+SAFETY = 1.0
 SAMPLES = 5  # samples per span and direction for the bound
 MAX_SEGMENTS_PER_SPAN = 1024
 BYTES_PER_VERTEX = 256  # float64 points, normals, derivatives and temporaries while tessellating

@@ -19,14 +19,16 @@ layout(early_fragment_tests) in;
 #ifndef TILE
 #define TILE 8
 #endif
-#ifndef TILE_REACH
-#define TILE_REACH 3
-#endif
 layout(r8ui, binding = 0) uniform writeonly uimage2D u_edges_img;
-// the composite's early out: every TILE x TILE block within TILE_REACH px of a marked pixel is
-// flagged (scattered from the few marked pixels; a box of 2 (TILE_REACH + 1) + 1 <= TILE + 1
-// pixels spans at most 2 tiles a side, so its 4 corners flag them all)
-layout(r8ui, binding = 1) uniform writeonly uimage2D u_tiles_img;
+// the line pass's tiles: every TILE x TILE block within u_reach px of a marked pixel is listed
+// once (an atomic flag per tile, then an append to line_list.glsl's list); marked pixels are few
+layout(r32ui, binding = 1) uniform coherent uimage2D u_tiles_img;
+#include "line_list.glsl"
+uniform int u_reach;        // line search radius + 1 (a spilled bit lies one pixel away)
+
+void list_tile(ivec2 t) {
+    if (imageAtomicExchange(u_tiles_img, t, 1u) == 0u) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
+}
 
 struct Px { bool fg; float w; float z; float g2; vec3 n; uint id; };
 
@@ -102,11 +104,9 @@ void main() {
     if (!v_1.fg && u.x != 0u) imageStore(u_edges_img, x - V, uvec4(u.x));
     spill = (h1.fg ? 0u : r.y) | (h_1.fg ? 0u : l.x) | (v1.fg ? 0u : d.y) | (v_1.fg ? 0u : u.x);
     if ((bits | spill) != 0u) {
-        const int R = TILE_REACH + 1;   // the spilled bits lie one pixel away
-        ivec2 lo = max(x - R, ivec2(0)) / TILE, hi = min(x + R, u_size - 1) / TILE;
-        imageStore(u_tiles_img, lo, uvec4(1u));
-        imageStore(u_tiles_img, ivec2(hi.x, lo.y), uvec4(1u));
-        imageStore(u_tiles_img, ivec2(lo.x, hi.y), uvec4(1u));
-        imageStore(u_tiles_img, hi, uvec4(1u));
+        ivec2 lo = max(x - u_reach, ivec2(0)) / TILE, hi = min(x + u_reach, u_size - 1) / TILE;
+        for (int ty = lo.y; ty <= hi.y; ++ty)
+            for (int tx = lo.x; tx <= hi.x; ++tx)
+                list_tile(ivec2(tx, ty));
     }
 }

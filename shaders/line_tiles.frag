@@ -1,6 +1,7 @@
 #version 430
-// One fragment per TILE x TILE block: 1 where an edge pixel lies within LINE_RADIUS of the block,
-// so the composite skips the line search everywhere else.
+// One fragment per TILE x TILE block: lists the block (line_list.glsl) when an edge pixel lies
+// within LINE_RADIUS of it, for lines wider than the edge pass's own listing reaches.
+#include "line_list.glsl"
 #ifndef TILE
 #define TILE 8
 #endif
@@ -20,4 +21,5 @@ void main() {
         for (int x = lo.x; x <= hi.x; ++x)
             any_bits |= texelFetch(u_edges, ivec2(x, y), 0).r;
     o_any = any_bits != 0u ? 1u : 0u;
+    if (any_bits != 0u) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
 }
