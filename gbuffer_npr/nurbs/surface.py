@@ -18,6 +18,7 @@ from .basis import basis_ders, basis_matrix, find_span, greville, multiplicities
 MAX_MAGNITUDE = 1e15
 #: Smallest weight accepted (weights are scale-free, so this bounds the weight ratio at 1e30).
 MIN_WEIGHT = 1e-15
+_BIG = float(np.finfo(np.float64).max)
 
 
 def _fail(where: str, msg: str):
@@ -296,9 +297,27 @@ class NurbsSurface:
     def points_normals_grid(self, us, vs, Bu=None, Bv=None) -> tuple[np.ndarray, np.ndarray]:
         """Points and unit normals on the grid us x vs, each (len(us), len(vs), 3).
 
-        Bu, Bv: optional precomputed `basis_matrix(knots, degree, n, params, 1)` arrays.
-        Works in blocks of rows so temporaries stay in cache; degenerate points are mended
-        exactly as by `normals`.
+        Parameters
+        ----------
+        us, vs : array_like
+            Parameters along u and v (1-D).
+        Bu, Bv : ndarray, optional
+            Precomputed ``basis_matrix(knots, degree, n, params, 1)`` arrays (callers batching
+            many surfaces).
+
+        Returns
+        -------
+        P, N : ndarray, shape (len(us), len(vs), 3)
+            Points and unit normals, float64; degenerate points mended exactly as by `normals`.
+
+        Notes
+        -----
+        Works in blocks of rows so temporaries stay in cache, every pass writing into buffers
+        allocated once, the last pass of each block writing straight into the interleaved outputs.
+        The scale-free singularity test of `_unit_normals` needs |S_u| and |S_v| at every point;
+        here a bound from the control net (convex hull: |w S_u| <= w_max diam(P) sum_i |N'_i|)
+        gives a per-block threshold below which |S_u x S_v| must lie for the test to pass, and
+        the exact test runs only at the few points under it: the same points are mended.
         """
         us = np.asarray(us, dtype=np.float64).ravel()
         vs = np.asarray(vs, dtype=np.float64).ravel()
@@ -308,55 +327,108 @@ class NurbsSurface:
         if Bv is None:
             Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, 1)
         Nu, Nv = len(us), len(vs)
-        P_out = np.empty((Nu, Nv, 3))
-        N_out = np.empty((Nu, Nv, 3))
+        # one allocation for both outputs: freed together, the allocator keeps it for the next call
+        P_out, N_out = np.empty((2, Nu, Nv, 3))
+        if Nu == 0 or Nv == 0:
+            return P_out, N_out
         su = find_span(self.knots_u, self.degree_u, nu, us)
         sv = find_span(self.knots_v, self.degree_v, nv, vs)
         Lu = self.knots_u[su + 1] - self.knots_u[su]
         Lv = self.knots_v[sv + 1] - self.knots_v[sv]
         (u0, u1), (v0, v1) = self.domain
         deg = self._degenerate_boundaries()
-        P2 = self.Pw.reshape(nu, nv * 4)
-        BvT0, BvT1 = np.ascontiguousarray(Bv[0].T), np.ascontiguousarray(Bv[1].T)
-        LvLv = Lv * Lv
-        rows = max(1, self.BLOCK // max(Nv, 1))
+        LuLu, LvLv = Lu * Lu, Lv * Lv
+        # rows and columns on a (nearly) collapsed boundary: always mended
+        brow = ((us <= u0 + 1e-12 * (u1 - u0)) & deg[0]) | ((us >= u1 - 1e-12 * (u1 - u0)) & deg[1])
+        bcol = ((vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]) | ((vs >= v1 - 1e-12 * (v1 - v0)) & deg[3])
         fixes = []
+        bcols = np.nonzero(bcol)[0]
+        if np.any(bcol):
+            fixes.append((np.arange(Nu)[:, None] * Nv + np.nonzero(bcol)[0][None, :]).ravel())
+        if np.any(brow):
+            fixes.append((np.nonzero(brow)[0][:, None] * Nv + np.arange(Nv)[None, :]).ravel())
+        # Prefilter for the singularity test |n|^2 Lu^2 Lv^2 <= 1e-16 s2^2, s2 = |a|^2 Lu^2 + |b|^2 Lv^2
+        # (a = w S_u, b = w S_v): inside the domain S lies in the control points' hull and the basis
+        # is a partition of unity, so |a| <= w_max D sum_i |N'_i(u)| (D the hull's diameter), likewise
+        # |b|.  Outside the domain (or with overflow) the bound is infinite: every point is tested.
+        with np.errstate(all="ignore"):
+            inside = bool(us.min() >= u0 and us.max() <= u1 and vs.min() >= v0 and vs.max() <= v1)
+            P3 = self.control_points.reshape(-1, 3)
+            D = 2.0 * (float(np.linalg.norm(np.ptp(P3, axis=0))) + 1e-12 * float(np.abs(P3).max()))
+            K = (float(self.weights.max()) * D) ** 2
+            ca = np.abs(Bu[1]).sum(axis=1) ** 2 * LuLu * K  # bound of |a|^2 Lu^2, per row
+            cb = np.abs(Bv[1]).sum(axis=1) ** 2 * LvLv * K  # bound of |b|^2 Lv^2, per column
+            cb_v, iv_max = float((cb / Lv).max()), float((1.0 / Lv).max())
+        P2 = self.Pw.reshape(nu, nv * 4)
+        # X[d, c, i, j] = sum_k Bu[d, i, k] Pw[k, j, c]: the u-contraction for all rows at once
+        X = np.ascontiguousarray((Bu[:2].reshape(2 * Nu, nu) @ P2).reshape(2, Nu, nv, 4).transpose(0, 3, 1, 2))
+        BvT0, BvT1 = np.ascontiguousarray(Bv[0].T), np.ascontiguousarray(Bv[1].T)
+        rows = max(1, min(Nu, self.BLOCK // Nv))
+        m = rows * Nv
+        H = np.empty((2, 4, rows, Nv))  # A, A_u
+        Hv = np.empty((4, rows, Nv))  # A_v
+        S, a, b, n = (np.empty((3, m)) for _ in range(4))
+        nn2, t = np.empty(m), np.empty(m)
+        ok = np.empty(m, dtype=bool)
         for i0 in range(0, Nu, rows):  # blocks of rows, not points
             i1 = min(Nu, i0 + rows)
             nb = i1 - i0
-            T0 = (Bu[0, i0:i1] @ P2).reshape(nb, nv, 4).transpose(2, 0, 1).reshape(4 * nb, nv)
-            T1 = (Bu[1, i0:i1] @ P2).reshape(nb, nv, 4).transpose(2, 0, 1).reshape(4 * nb, nv)
-            A = (T0 @ BvT0).reshape(4, nb, Nv)
-            Au = (T1 @ BvT0).reshape(4, nb, Nv)
-            Av = (T0 @ BvT1).reshape(4, nb, Nv)
-            S = A[:3] * (1.0 / A[3])
+            k = nb * Nv
+            if nb < rows:  # the last, shorter block
+                H, Hv = np.empty((2, 4, nb, Nv)), np.empty((4, nb, Nv))
+                S, a, b, n = S[:, :k], a[:, :k], b[:, :k], n[:, :k]
+                nn2, t, ok = nn2[:k], t[:k], ok[:k]
+            np.matmul(X[:, :, i0:i1], BvT0, out=H)
+            np.matmul(X[0, :, i0:i1], BvT1, out=Hv)
+            A, Au, Av = H[0].reshape(4, k), H[1].reshape(4, k), Hv.reshape(4, k)
+            np.divide(1.0, A[3], out=t)
+            np.multiply(A[:3], t, out=S)
             # w S_u = A_u - w_u S, w S_v = A_v - w_v S: the directions of S_u, S_v (w > 0)
-            a = Au[:3] - Au[3] * S
-            b = Av[:3] - Av[3] * S
-            n = _cross(a, b)
-            nn2 = np.einsum("ijk,ijk->jk", n, n)
-            # scale-free singularity test (as in _unit_normals), in squares
-            s2 = np.einsum("ijk,ijk->jk", a, a) * (Lu[i0:i1, None] ** 2) + np.einsum("ijk,ijk->jk", b, b) * LvLv
-            suspect = nn2 * ((Lu[i0:i1, None] ** 2) * LvLv) <= 1e-16 * s2 * s2
-            du = np.zeros(nb)
-            dv = np.zeros(Nv)
-            ub = us[i0:i1]
-            du[(ub <= u0 + 1e-12 * (u1 - u0)) & deg[0]] = 1.0
-            du[(ub >= u1 - 1e-12 * (u1 - u0)) & deg[1]] = -1.0
-            dv[(vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]] = 1.0
-            dv[(vs >= v1 - 1e-12 * (v1 - v0)) & deg[3]] = -1.0
-            boundary = (du[:, None] != 0) | (dv[None, :] != 0)
-            fix = suspect | boundary
-            if np.any(fix):  # mended after the loop, in one vectorised call
-                fixes.append(i0 * Nv + np.nonzero(fix.ravel())[0])
-            bad = ~(nn2 > 0) | ~np.isfinite(nn2)
-            nn2[bad] = 1.0
-            n *= 1.0 / np.sqrt(nn2)
-            P_out[i0:i1] = S.transpose(1, 2, 0)  # one interleaving copy each
-            N_out[i0:i1] = n.transpose(1, 2, 0)
+            np.multiply(Au[3], S, out=a)
+            np.subtract(Au[:3], a, out=a)
+            np.multiply(Av[3], S, out=b)
+            np.subtract(Av[:3], b, out=b)
+            for x, y, z in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # n = a x b
+                np.multiply(a[y], b[z], out=n[x])
+                np.multiply(a[z], b[y], out=t)
+                np.subtract(n[x], t, out=n[x])
+            np.multiply(n[0], n[0], out=nn2)
+            np.multiply(n[1], n[1], out=t)
+            np.add(nn2, t, out=nn2)
+            np.multiply(n[2], n[2], out=t)
+            np.add(nn2, t, out=nn2)
+            thr = np.inf
+            if inside:
+                with np.errstate(all="ignore"):
+                    cu = ca[i0:i1]
+                    g = float((cu / Lu[i0:i1]).max()) * iv_max + float((1.0 / Lu[i0:i1]).max()) * cb_v
+                    thr = 2e-16 * g * g  # >= 1e-16 s2^2 / (Lu^2 Lv^2) anywhere in the block
+                if not thr < np.inf:
+                    thr = np.inf
+            if bcols.size or brow[i0:i1].any():  # mended anyway: no test needed there
+                nn2v = nn2.reshape(nb, Nv)
+                nn2v[:, bcols] = _BIG
+                nn2v[brow[i0:i1]] = _BIG
+            np.greater(nn2, thr, out=ok)
+            if not ok.all():  # candidates: the exact test (as in `_unit_normals`), there only
+                c = np.flatnonzero(~ok)
+                r, col = i0 + c // Nv, c % Nv
+                ac, bc, nc = a[:, c], b[:, c], nn2[c]
+                s2 = np.einsum("ij,ij->j", ac, ac) * LuLu[r] + np.einsum("ij,ij->j", bc, bc) * LvLv[col]
+                suspect = nc * (LuLu[r] * LvLv[col]) <= 1e-16 * s2 * s2
+                if np.any(suspect):  # mended after the loop, in one vectorised call
+                    fixes.append(i0 * Nv + c[suspect])
+                bad = ~(nc > 0) | ~np.isfinite(nc)
+                nn2[c[bad]] = 1.0
+            if not nn2.max() < np.inf:
+                nn2[~np.isfinite(nn2)] = 1.0
+            np.sqrt(nn2, out=t)
+            np.divide(1.0, t, out=t)
+            np.multiply(n, t, out=N_out[i0:i1].reshape(k, 3).T)
+            P_out[i0:i1].reshape(k, 3).T[...] = S
         Nf = N_out.reshape(-1, 3).T  # component-first view
         if fixes:
-            idx = np.concatenate(fixes)
+            idx = np.unique(np.concatenate(fixes))
             r, c = idx // Nv, idx % Nv
             du = np.where((us[r] <= u0 + 1e-12 * (u1 - u0)) & deg[0], 1.0,
                           np.where((us[r] >= u1 - 1e-12 * (u1 - u0)) & deg[1], -1.0, 0.0))
