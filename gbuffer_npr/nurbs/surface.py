@@ -303,7 +303,7 @@ class NurbsSurface:
             Parameters along u and v (1-D).
         Bu, Bv : ndarray, optional
             Precomputed ``basis_matrix(knots, degree, n, params, 1)`` arrays (callers batching
-            many surfaces).
+            many surfaces); higher orders are accepted and used.
 
         Returns
         -------
@@ -313,20 +313,27 @@ class NurbsSurface:
         Notes
         -----
         Works in blocks of rows so temporaries stay in cache, every pass writing into buffers
-        allocated once, the last pass of each block writing straight into the interleaved outputs.
-        The scale-free singularity test of `_unit_normals` needs |S_u| and |S_v| at every point;
+        allocated once and the last pass of a block writing into the interleaved outputs.
+        The scale-free singularity test of `_unit_normals` needs |S_u| and |S_v| everywhere;
         here a bound from the control net (convex hull: |w S_u| <= w_max diam(P) sum_i |N'_i|)
-        gives a per-block threshold below which |S_u x S_v| must lie for the test to pass, and
-        the exact test runs only at the few points under it: the same points are mended.
+        gives each block a threshold that |S_u x S_v|^2 must fall under for the test to pass,
+        and the exact test runs only at the few points under it: the same points are mended.
+        Rows and columns on a collapsed boundary get their second derivatives (for the limit
+        normal) from the tensor-grid product too.
         """
         us = np.asarray(us, dtype=np.float64).ravel()
         vs = np.asarray(vs, dtype=np.float64).ravel()
         nu, nv = self.shape
-        if Bu is None:
-            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, 1)
-        if Bv is None:
-            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, 1)
         Nu, Nv = len(us), len(vs)
+        (u0, u1), (v0, v1) = self.domain
+        deg = self._degenerate_boundaries()
+        # rows and columns on a (nearly) collapsed boundary: always mended, with second derivatives
+        brows = np.nonzero(((us <= u0 + 1e-12 * (u1 - u0)) & deg[0]) | ((us >= u1 - 1e-12 * (u1 - u0)) & deg[1]))[0]
+        bcols = np.nonzero(((vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]) | ((vs >= v1 - 1e-12 * (v1 - v0)) & deg[3]))[0]
+        if Bu is None:
+            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, 2 if bcols.size else 1)
+        if Bv is None:
+            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, 2 if brows.size else 1)
         # one allocation for both outputs: freed together, the allocator keeps it for the next call
         P_out, N_out = np.empty((2, Nu, Nv, 3))
         if Nu == 0 or Nv == 0:
@@ -335,54 +342,53 @@ class NurbsSurface:
         sv = find_span(self.knots_v, self.degree_v, nv, vs)
         Lu = self.knots_u[su + 1] - self.knots_u[su]
         Lv = self.knots_v[sv + 1] - self.knots_v[sv]
-        (u0, u1), (v0, v1) = self.domain
-        deg = self._degenerate_boundaries()
         LuLu, LvLv = Lu * Lu, Lv * Lv
-        # rows and columns on a (nearly) collapsed boundary: always mended
-        brow = ((us <= u0 + 1e-12 * (u1 - u0)) & deg[0]) | ((us >= u1 - 1e-12 * (u1 - u0)) & deg[1])
-        bcol = ((vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]) | ((vs >= v1 - 1e-12 * (v1 - v0)) & deg[3])
-        fixes = []
-        bcols = np.nonzero(bcol)[0]
-        if np.any(bcol):
-            fixes.append((np.arange(Nu)[:, None] * Nv + np.nonzero(bcol)[0][None, :]).ravel())
-        if np.any(brow):
-            fixes.append((np.nonzero(brow)[0][:, None] * Nv + np.arange(Nv)[None, :]).ravel())
+        rows = max(1, min(Nu, self.BLOCK // Nv))
+        starts = np.arange(0, Nu, rows)
         # Prefilter for the singularity test |n|^2 Lu^2 Lv^2 <= 1e-16 s2^2, s2 = |a|^2 Lu^2 + |b|^2 Lv^2
         # (a = w S_u, b = w S_v): inside the domain S lies in the control points' hull and the basis
         # is a partition of unity, so |a| <= w_max D sum_i |N'_i(u)| (D the hull's diameter), likewise
-        # |b|.  Outside the domain (or with overflow) the bound is infinite: every point is tested.
-        with np.errstate(all="ignore"):
-            inside = bool(us.min() >= u0 and us.max() <= u1 and vs.min() >= v0 and vs.max() <= v1)
-            P3 = self.control_points.reshape(-1, 3)
-            D = 2.0 * (float(np.linalg.norm(np.ptp(P3, axis=0))) + 1e-12 * float(np.abs(P3).max()))
-            K = (float(self.weights.max()) * D) ** 2
-            ca = np.abs(Bu[1]).sum(axis=1) ** 2 * LuLu * K  # bound of |a|^2 Lu^2, per row
-            cb = np.abs(Bv[1]).sum(axis=1) ** 2 * LvLv * K  # bound of |b|^2 Lv^2, per column
-            cb_v, iv_max = float((cb / Lv).max()), float((1.0 / Lv).max())
+        # |b|; then s2 / (Lu Lv) <= max(ca / Lu) max(1 / Lv) + max(1 / Lu) max(cb / Lv) over a block.
+        # Outside the domain (or on overflow) the threshold is infinite: every point is tested.
+        thr = np.full(starts.size, np.inf)
+        if us.min() >= u0 and us.max() <= u1 and vs.min() >= v0 and vs.max() <= v1:
+            with np.errstate(all="ignore"):
+                P3 = self.control_points.reshape(-1, 3)
+                D = 2.0 * (float(np.linalg.norm(np.ptp(P3, axis=0))) + 1e-12 * float(np.abs(P3).max()))
+                K = (float(self.weights.max()) * D) ** 2
+                ca = np.abs(Bu[1]).sum(axis=1) ** 2 * LuLu * K  # bound of |a|^2 Lu^2, per row
+                cb = np.abs(Bv[1]).sum(axis=1) ** 2 * LvLv * K  # bound of |b|^2 Lv^2, per column
+                g = (np.maximum.reduceat(ca / Lu, starts) * (1.0 / Lv).max()
+                     + np.maximum.reduceat(1.0 / Lu, starts) * (cb / Lv).max())
+                thr = np.where(g < np.inf, 2e-16 * g * g, np.inf)  # NaN (0 / 0) also -> inf
         P2 = self.Pw.reshape(nu, nv * 4)
         # X[d, c, i, j] = sum_k Bu[d, i, k] Pw[k, j, c]: the u-contraction for all rows at once
         X = np.ascontiguousarray((Bu[:2].reshape(2 * Nu, nu) @ P2).reshape(2, Nu, nv, 4).transpose(0, 3, 1, 2))
         BvT0, BvT1 = np.ascontiguousarray(Bv[0].T), np.ascontiguousarray(Bv[1].T)
-        rows = max(1, min(Nu, self.BLOCK // Nv))
         m = rows * Nv
         H = np.empty((2, 4, rows, Nv))  # A, A_u
         Hv = np.empty((4, rows, Nv))  # A_v
-        S, a, b, n = (np.empty((3, m)) for _ in range(4))
+        a, b, n = (np.empty((3, m)) for _ in range(3))
         nn2, t = np.empty(m), np.empty(m)
         ok = np.empty(m, dtype=bool)
-        for i0 in range(0, Nu, rows):  # blocks of rows, not points
+        is_brow = np.zeros(Nu, bool)
+        is_brow[brows] = True
+        suspects = []
+        for blk, i0 in enumerate(starts):  # blocks of rows, not points
             i1 = min(Nu, i0 + rows)
             nb = i1 - i0
             k = nb * Nv
             if nb < rows:  # the last, shorter block
                 H, Hv = np.empty((2, 4, nb, Nv)), np.empty((4, nb, Nv))
-                S, a, b, n = S[:, :k], a[:, :k], b[:, :k], n[:, :k]
+                a, b, n = a[:, :k], b[:, :k], n[:, :k]
                 nn2, t, ok = nn2[:k], t[:k], ok[:k]
             np.matmul(X[:, :, i0:i1], BvT0, out=H)
             np.matmul(X[0, :, i0:i1], BvT1, out=Hv)
             A, Au, Av = H[0].reshape(4, k), H[1].reshape(4, k), Hv.reshape(4, k)
+            S = P_out[i0:i1].reshape(k, 3).T  # the points, written in place (component-first view)
             np.divide(1.0, A[3], out=t)
-            np.multiply(A[:3], t, out=S)
+            for x in range(3):
+                np.multiply(A[x], t, out=S[x])
             # w S_u = A_u - w_u S, w S_v = A_v - w_v S: the directions of S_u, S_v (w > 0)
             np.multiply(Au[3], S, out=a)
             np.subtract(Au[:3], a, out=a)
@@ -397,19 +403,11 @@ class NurbsSurface:
             np.add(nn2, t, out=nn2)
             np.multiply(n[2], n[2], out=t)
             np.add(nn2, t, out=nn2)
-            thr = np.inf
-            if inside:
-                with np.errstate(all="ignore"):
-                    cu = ca[i0:i1]
-                    g = float((cu / Lu[i0:i1]).max()) * iv_max + float((1.0 / Lu[i0:i1]).max()) * cb_v
-                    thr = 2e-16 * g * g  # >= 1e-16 s2^2 / (Lu^2 Lv^2) anywhere in the block
-                if not thr < np.inf:
-                    thr = np.inf
-            if bcols.size or brow[i0:i1].any():  # mended anyway: no test needed there
+            if bcols.size or is_brow[i0:i1].any():  # mended anyway: no test there
                 nn2v = nn2.reshape(nb, Nv)
                 nn2v[:, bcols] = _BIG
-                nn2v[brow[i0:i1]] = _BIG
-            np.greater(nn2, thr, out=ok)
+                nn2v[is_brow[i0:i1]] = _BIG
+            np.greater(nn2, thr[blk], out=ok)
             if not ok.all():  # candidates: the exact test (as in `_unit_normals`), there only
                 c = np.flatnonzero(~ok)
                 r, col = i0 + c // Nv, c % Nv
@@ -417,7 +415,7 @@ class NurbsSurface:
                 s2 = np.einsum("ij,ij->j", ac, ac) * LuLu[r] + np.einsum("ij,ij->j", bc, bc) * LvLv[col]
                 suspect = nc * (LuLu[r] * LvLv[col]) <= 1e-16 * s2 * s2
                 if np.any(suspect):  # mended after the loop, in one vectorised call
-                    fixes.append(i0 * Nv + c[suspect])
+                    suspects.append(i0 * Nv + c[suspect])
                 bad = ~(nc > 0) | ~np.isfinite(nc)
                 nn2[c[bad]] = 1.0
             if not nn2.max() < np.inf:
@@ -425,16 +423,15 @@ class NurbsSurface:
             np.sqrt(nn2, out=t)
             np.divide(1.0, t, out=t)
             np.multiply(n, t, out=N_out[i0:i1].reshape(k, 3).T)
-            P_out[i0:i1].reshape(k, 3).T[...] = S
         Nf = N_out.reshape(-1, 3).T  # component-first view
-        if fixes:
-            idx = np.unique(np.concatenate(fixes))
+        if bcols.size or brows.size or suspects:
+            idx, Sd = self._grid_fix_derivatives(us, vs, Bu, Bv, brows, bcols, suspects)
             r, c = idx // Nv, idx % Nv
             du = np.where((us[r] <= u0 + 1e-12 * (u1 - u0)) & deg[0], 1.0,
                           np.where((us[r] >= u1 - 1e-12 * (u1 - u0)) & deg[1], -1.0, 0.0))
             dv = np.where((vs[c] <= v0 + 1e-12 * (v1 - v0)) & deg[2], 1.0,
                           np.where((vs[c] >= v1 - 1e-12 * (v1 - v0)) & deg[3], -1.0, 0.0))
-            nl = self._limit_normals(us[r], vs[c], du, dv, None, (du != 0) | (dv != 0), Lu[r], Lv[c])
+            nl = self._limit_normals(us[r], vs[c], du, dv, None, (du != 0) | (dv != 0), Lu[r], Lv[c], S=Sd)
             m = _norm(nl)
             bad = ~(m > 0) | ~np.isfinite(m)
             nl[:, bad] = np.array([[0.0], [0.0], [1.0]])  # a surface collapsed to a point: any unit vector
@@ -443,6 +440,33 @@ class NurbsSurface:
         if any(self._near_collapsed):  # keeps unit length
             self._mend_near_collapsed(np.repeat(us, Nv), np.tile(vs, Nu), Nf, np.repeat(Lu, Nv), np.tile(Lv, Nu))
         return P_out, N_out
+
+    def _grid_fix_derivatives(self, us, vs, Bu, Bv, brows, bcols, suspects):
+        """Flat grid indices (sorted, unique) of the points to mend and their rational derivatives
+        up to order 2 (component-first (3, n)): boundary columns and rows from tensor-grid
+        products, other suspects scattered."""
+        nu, nv = self.shape
+        Nu, Nv = len(us), len(vs)
+        idx, parts = [], []
+        if bcols.size:
+            Bu2 = Bu if Bu.shape[0] > 2 else basis_matrix(self.knots_u, self.degree_u, nu, us, 2)
+            Bc = basis_matrix(self.knots_v, self.degree_v, nv, vs[bcols], 2)
+            Sg = self._rational(self._homog_grid(us, vs[bcols], 2, Bu2, Bc), 2)  # (3, Nu, ncols)
+            idx.append((np.arange(Nu)[:, None] * Nv + bcols[None, :]).ravel())
+            parts.append({key: val.reshape(3, -1) for key, val in Sg.items()})
+        if brows.size:
+            Br = basis_matrix(self.knots_u, self.degree_u, nu, us[brows], 2)
+            Bv2 = Bv if Bv.shape[0] > 2 else basis_matrix(self.knots_v, self.degree_v, nv, vs, 2)
+            Sg = self._rational(self._homog_grid(us[brows], vs, 2, Br, Bv2), 2)  # (3, nrows, Nv)
+            idx.append((brows[:, None] * Nv + np.arange(Nv)[None, :]).ravel())
+            parts.append({key: val.reshape(3, -1) for key, val in Sg.items()})
+        if suspects:
+            sp = np.concatenate(suspects)
+            idx.append(sp)
+            parts.append(self._rational(self._homog_scattered(us[sp // Nv], vs[sp % Nv], 2), 2))
+        flat = np.concatenate(idx)
+        order, first = np.unique(flat, return_index=True)
+        return order, {key: np.concatenate([p_[key] for p_ in parts], axis=1)[:, first] for key in parts[0]}
 
     def _span_widths(self, u, v):
         nu, nv = self.shape
@@ -586,7 +610,7 @@ class NurbsSurface:
         nb, ni = _cross(Sb[1, 0], Sb[0, 1]), _cross(Si[1, 0], Si[0, 1])
         return bool(np.any(np.einsum("ij,ij->j", nb, ni) < 0))
 
-    def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv):
+    def _limit_normals(self, u, v, du, dv, n0, on_boundary, Lu, Lv, S=None):
         """Limit of S_u x S_v moving from (u, v) into the domain along d = (du, dv).
 
         Taylor: S_u(p + h d) x S_v(p + h d) = n0 + h t1 + h^2 t2 + ..., with
@@ -600,7 +624,8 @@ class NurbsSurface:
         cu, cv = 0.5 * (u0 + u1), 0.5 * (v0 + v1)  # interior singular points: step toward the centre
         du = np.where(interior, np.where(u < cu, 1.0, -1.0), du) * Lu
         dv = np.where(interior, np.where(v < cv, 1.0, -1.0), dv) * Lv
-        S = self._rational(self._homog_scattered(u, v, 2), 2)
+        if S is None:  # rational derivatives up to order 2 at (u, v), unless the caller has them
+            S = self._rational(self._homog_scattered(u, v, 2), 2)
         if n0 is None:
             n0 = _cross(S[1, 0], S[0, 1])
         a1 = du * S[2, 0] + dv * S[1, 1]
