@@ -87,29 +87,41 @@ class GBufferTargets:
         self.zbuffer = raw.depth32f_texture(ctx, self.size)
         self.fbo = ctx.framebuffer(color_attachments=[self.geom, self.part, self.surface, self.uv],
                                    depth_attachment=self.zbuffer)
+        self.fbo_lite = ctx.framebuffer(color_attachments=[self.geom, self.part], depth_attachment=self.zbuffer)
         self.clear_fbo = ctx.framebuffer(color_attachments=[self.part], depth_attachment=self.zbuffer)
 
     def release(self):
-        for o in (self.clear_fbo, self.fbo, self.geom, self.part, self.surface, self.uv, self.zbuffer):
+        for o in (self.clear_fbo, self.fbo, self.fbo_lite, self.geom, self.part, self.surface, self.uv, self.zbuffer):
             o.release()
 
 
 class MeshBuffers:
-    """A mesh's vertex arrays on the GPU for one view (positions are view-relative)."""
+    """A mesh's vertex arrays on the GPU for one view (positions are view-relative), with a
+    vertex array per program that draws them."""
 
     def __init__(self, ctx, program, mesh, camera: Camera):
+        self.ctx = ctx
         pv, nv = mesh.view_arrays(camera)
         self.n_triangles = mesh.n_triangles
         self.buffers = [ctx.buffer(np.ascontiguousarray(a).tobytes()) for a in (
             pv, nv, mesh.uv.astype(np.float32), mesh.part.astype(np.uint32), mesh.surface.astype(np.uint32))]
         self.ibo = ctx.buffer(np.ascontiguousarray(mesh.triangles, dtype=np.uint32).tobytes())
-        names = ["in_pos", "in_normal", "in_uv", "in_part", "in_surface"]
-        fmts = ["3f", "3f", "2f", "1u", "1u"]
-        content = [(b, f, n) for b, f, n in zip(self.buffers, fmts, names) if n in program]
-        self.vao = ctx.vertex_array(program, content, index_buffer=self.ibo, index_element_size=4)
+        self._vaos: dict = {}
+        self.vao = self.vao_for(program)
+
+    def vao_for(self, program):
+        vao = self._vaos.get(id(program))
+        if vao is None:
+            names = ["in_pos", "in_normal", "in_uv", "in_part", "in_surface"]
+            fmts = ["3f", "3f", "2f", "1u", "1u"]
+            content = [(b, f, n) for b, f, n in zip(self.buffers, fmts, names) if n in program]
+            vao = self._vaos[id(program)] = self.ctx.vertex_array(program, content, index_buffer=self.ibo,
+                                                                  index_element_size=4)
+        return vao
 
     def release(self):
-        self.vao.release()
+        for vao in self._vaos.values():
+            vao.release()
         self.ibo.release()
         for b in self.buffers:
             b.release()
@@ -127,7 +139,9 @@ class GBufferPass:
     def __init__(self, ctx):
         self.ctx = ctx
         self.raw = RawGL.load()
-        self.program = load_program(ctx, "gbuffer.vert", "gbuffer_packed.frag")
+        self.program = load_program(ctx, "gbuffer_packed.vert", "gbuffer_packed.frag", {"WITH_UV": 1})
+        self.program_lite = load_program(ctx, "gbuffer_packed.vert", "gbuffer_packed.frag", {"WITH_UV": 0})
+        self.with_uv = True  # whether the last draw wrote the surface and uv targets
         self._classic = None  # the five-target program, for a framebuffer given to draw()
         self.targets: GBufferTargets | None = None
         self._mesh_key = None
@@ -143,32 +157,38 @@ class GBufferPass:
         return self.targets
 
     def upload(self, mesh, camera: Camera, program=None) -> MeshBuffers:
-        """Vertex buffers of `mesh` for `camera` (re-used while mesh, camera and program stay)."""
+        """Vertex buffers of `mesh` for `camera` (re-used while mesh and camera stay)."""
         program = program or self.program
-        key = (id(mesh), camera, id(program))
+        key = (id(mesh), camera)
         if self._mesh_key != key:
             if self._buffers is not None:
                 self._buffers.release()
             self._buffers = MeshBuffers(self.ctx, program, mesh, camera)
             self._mesh_key = key
+        self._buffers.vao = self._buffers.vao_for(program)
         return self._buffers
 
-    def draw(self, mesh, camera: Camera, size, framebuffer=None) -> None:
+    def draw(self, mesh, camera: Camera, size, framebuffer=None, with_uv: bool = True) -> None:
         """Render `mesh` seen by `camera` (near/far set) into this pass's targets, or into the given
         framebuffer (it must have the five colour attachments depth R32F, normal RGBA32F, part
-        R32UI, surface R32UI, uv RG32F in this order and a depth buffer; it is cleared whole)."""
+        R32UI, surface R32UI, uv RG32F in this order and a depth buffer; it is cleared whole).
+
+        `with_uv=False` leaves the surface and uv targets out (the tone and edge passes read them
+        only for metal): fewer varyings and targets, the cheaper draw; `read()` needs them."""
         if camera.near is None or camera.far is None:
             raise ValueError("GBufferPass.draw needs a camera with near/far (Camera.fitted)")
         ctx = self.ctx
         if framebuffer is None:
             t = self.ensure_targets(size)
-            fbo, clear_fbo, prog = t.fbo, t.clear_fbo, self.program
+            fbo, clear_fbo = (t.fbo, t.clear_fbo) if with_uv else (t.fbo_lite, t.clear_fbo)
+            prog = self.program if with_uv else self.program_lite
         else:
             if self._classic is None:
                 self._classic = load_program(ctx, "gbuffer.vert", "gbuffer.frag")
             fbo = clear_fbo = framebuffer
             prog = self._classic
-        self.camera, self.size = camera, tuple(size)
+            with_uv = True
+        self.camera, self.size, self.with_uv = camera, tuple(size), bool(with_uv)
         ctx.viewport = (0, 0, int(size[0]), int(size[1]))
         clear_fbo.use()
         clear_fbo.clear(0.0, 0.0, 0.0, 0.0, depth=0.0)  # integer targets: 0 only; depth 0 = far (reversed-Z)
@@ -178,6 +198,11 @@ class GBufferPass:
         bufs = self.upload(mesh, camera, prog)
         prog["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
         prog["u_ortho"].value = bool(camera.is_ortho)
+        W, H = int(size[0]), int(size[1])
+        for name, val in (("u_center", (0.5 * W, 0.5 * H)), ("u_focal", float(camera.focal_px(H))),
+                          ("u_ortho_depth", (float(camera.far), float(camera.far) - float(camera.near)))):
+            if name in prog:
+                prog[name].value = val
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)  # data targets; surfaces are double-sided
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = ">"
@@ -194,6 +219,8 @@ class GBufferPass:
         t = self.targets
         if t is None or self.camera is None:
             raise ValueError("GBufferPass.read before draw")
+        if not self.with_uv:
+            raise ValueError("GBufferPass.read after a draw without the uv and surface targets (with_uv=False)")
         W, H = t.size
 
         def rd(tex, comps, dt):
@@ -276,6 +303,7 @@ def _gbufferpass_release(self):
     _release(self.targets)
     _release(self._classic)
     self.program.release()
+    self.program_lite.release()
     self._buffers = self.targets = None
 
 

@@ -125,13 +125,21 @@ class Renderer:
         return cam
 
     # ------------------------------------------------------------------ passes
-    def draw_gbuffer(self, camera: Camera | None = None, size=None) -> None:
+    def draw_gbuffer(self, camera: Camera | None = None, size=None, with_uv: bool | None = None) -> None:
+        """The G-buffer pass; `with_uv` None: the surface and uv targets only when a part is metal
+        (the only reader in a frame)."""
         cam = camera or self.camera
         size = tuple(size or self.size)
         self.camera, self.size = cam, size
-        self.gpass.draw(self.entry.mesh, cam, size)
+        if with_uv is None:
+            with_uv = any(p.material.type == "metal" for p in self.scene.parts) if self.scene is not None else True
+        self.gpass.draw(self.entry.mesh, cam, size, with_uv=with_uv)
 
     def read_gbuffer(self):
+        """The whole G-buffer (CONTRACT arrays) of the last drawn view (redrawn with every target
+        if the last draw left surface and uv out)."""
+        if not self.gpass.with_uv:
+            self.draw_gbuffer(self.gpass.camera, self.gpass.size, with_uv=True)
         return self.gpass.read()
 
     def _bind_gbuffer(self, prog) -> None:
