@@ -20,64 +20,47 @@ def find_span(knots: np.ndarray, degree: int, n_ctrl: int, t: np.ndarray) -> np.
 
 
 def basis_ders(knots: np.ndarray, degree: int, span: np.ndarray, t: np.ndarray, n_ders: int) -> np.ndarray:
-    """Non-zero basis functions and their derivatives (P&T A2.3 DersBasisFuns).
+    """Non-zero basis functions and their derivatives (P&T A2.2 BasisFuns, A2.3 DersBasisFuns).
 
     Returns an array of shape (n_ders + 1, degree + 1, len(t)): entry [k, r, i] is the k-th
     derivative of N_{span-degree+r, degree} at t[i].  Derivatives above the degree are 0.
+
+    Each level of the triangular scheme is one set of array operations over all functions of
+    that degree (loops run over the degree only).  Derivatives: the k-th derivative of a degree-p
+    function is a combination of the degree p - k ones kept from the scheme, its coefficients
+    differenced k times (P&T eq. 2.9: N'_{i,d} = d N_{i,d-1} / (u_{i+d} - u_i)
+    - d N_{i+1,d-1} / (u_{i+d+1} - u_{i+1})); 0 / 0 is 0 as in A2.3.
     """
     p = degree
     t = np.asarray(t, dtype=np.float64)
+    span = np.asarray(span)
     n = t.shape[0]
     nd = min(n_ders, p)
-    ndu = np.zeros((p + 1, p + 1, n))
-    ndu[0, 0] = 1.0
-    left = np.zeros((p + 1, n))
-    right = np.zeros((p + 1, n))
+    ders = np.zeros((n_ders + 1, p + 1, n))
+    j = np.arange(1, p + 1)[:, None]
+    left = t - knots[span + 1 - j]  # left[j - 1] = t - u_{span+1-j}
+    right = knots[span + j] - t  # right[j - 1] = u_{span+j} - t
+    N = np.ones((1, n))
+    levels = [N]  # levels[d]: the d + 1 non-zero functions of degree d
     with np.errstate(divide="ignore", invalid="ignore"):
-        for j in range(1, p + 1):
-            left[j] = t - knots[span + 1 - j]
-            right[j] = knots[span + j] - t
-            saved = np.zeros(n)
-            for r in range(j):
-                ndu[j, r] = right[r + 1] + left[j - r]  # knot differences (lower triangle)
-                temp = ndu[r, j - 1] / ndu[j, r]
-                temp = np.where(np.isfinite(temp), temp, 0.0)
-                ndu[r, j] = saved + right[r + 1] * temp
-                saved = left[j - r] * temp
-            ndu[j, j] = saved
-        ders = np.zeros((n_ders + 1, p + 1, n))
-        ders[0] = ndu[:, p]
-        if nd == 0:
-            return ders
-
-        def div(a, b):
-            out = a / b
-            return np.where(np.isfinite(out), out, 0.0)
-
-        for r in range(p + 1):
-            a = np.zeros((2, p + 1, n))
-            a[0, 0] = 1.0
-            s1, s2 = 0, 1
-            for k in range(1, nd + 1):
-                d = np.zeros(n)
-                rk, pk = r - k, p - k
-                if r >= k:
-                    a[s2, 0] = div(a[s1, 0], ndu[pk + 1, rk])
-                    d = a[s2, 0] * ndu[rk, pk]
-                j1 = 1 if rk >= -1 else -rk
-                j2 = k - 1 if r - 1 <= pk else p - r
-                for j in range(j1, j2 + 1):
-                    a[s2, j] = div(a[s1, j] - a[s1, j - 1], ndu[pk + 1, rk + j])
-                    d = d + a[s2, j] * ndu[rk + j, pk]
-                if r <= pk:
-                    a[s2, k] = div(-a[s1, k - 1], ndu[pk + 1, r])
-                    d = d + a[s2, k] * ndu[r, pk]
-                ders[k, r] = d
-                s1, s2 = s2, s1
-    fac = p
-    for k in range(1, nd + 1):
-        ders[k] *= fac
-        fac *= p - k
+        for d in range(1, p + 1):
+            R, L = right[:d], left[d - 1 :: -1]  # right[r + 1], left[d - r] for r = 0 .. d - 1
+            temp = N / (R + L)
+            temp[~np.isfinite(temp)] = 0.0
+            N = np.empty((d + 1, n))
+            np.multiply(R, temp, out=N[:d])
+            N[d] = 0.0
+            N[1:] += L * temp
+            levels.append(N)
+        ders[0] = N
+        C = np.broadcast_to(np.eye(p + 1)[:, :, None], (p + 1, p + 1, n))  # derivative k of function r
+        for k in range(1, nd + 1):
+            d = p - k + 1
+            s = np.arange(1, d + 1)[:, None]
+            den = knots[span + s] - knots[span - d + s]  # u_{i+d} - u_i of the degree-d functions 1 .. d
+            inv = np.where(den > 0, 1.0 / den, 0.0)
+            C = d * (C[:, 1:] - C[:, :-1]) * inv
+            ders[k] = np.einsum("rmi,mi->ri", C, levels[p - k])
     return ders
 
 
