@@ -72,8 +72,7 @@ def basis_matrix(knots: np.ndarray, degree: int, n_ctrl: int, t: np.ndarray, n_d
     out = np.zeros((n_ders + 1, t.shape[0], n_ctrl))
     cols = span[None, :] - degree + np.arange(degree + 1)[:, None]  # (r, i)
     rows = np.broadcast_to(np.arange(t.shape[0])[None, :], cols.shape)
-    for k in range(n_ders + 1):
-        out[k, rows, cols] = d[k]
+    out[:, rows, cols] = d
     return out
 
 

@@ -330,10 +330,11 @@ class NurbsSurface:
         # rows and columns on a (nearly) collapsed boundary: always mended, with second derivatives
         brows = np.nonzero(((us <= u0 + 1e-12 * (u1 - u0)) & deg[0]) | ((us >= u1 - 1e-12 * (u1 - u0)) & deg[1]))[0]
         bcols = np.nonzero(((vs <= v0 + 1e-12 * (v1 - v0)) & deg[2]) | ((vs >= v1 - 1e-12 * (v1 - v0)) & deg[3]))[0]
+        order = 2 if bcols.size or brows.size else 1  # second derivatives for the boundary lines
         if Bu is None:
-            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, 2 if bcols.size else 1)
+            Bu = basis_matrix(self.knots_u, self.degree_u, nu, us, order)
         if Bv is None:
-            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, 2 if brows.size else 1)
+            Bv = basis_matrix(self.knots_v, self.degree_v, nv, vs, order)
         # one allocation for both outputs: freed together, the allocator keeps it for the next call
         P_out, N_out = np.empty((2, Nu, Nv, 3))
         if Nu == 0 or Nv == 0:
@@ -398,11 +399,7 @@ class NurbsSurface:
                 np.multiply(a[y], b[z], out=n[x])
                 np.multiply(a[z], b[y], out=t)
                 np.subtract(n[x], t, out=n[x])
-            np.multiply(n[0], n[0], out=nn2)
-            np.multiply(n[1], n[1], out=t)
-            np.add(nn2, t, out=nn2)
-            np.multiply(n[2], n[2], out=t)
-            np.add(nn2, t, out=nn2)
+            np.einsum("ij,ij->j", n, n, out=nn2)
             if bcols.size or is_brow[i0:i1].any():  # mended anyway: no test there
                 nn2v = nn2.reshape(nb, Nv)
                 nn2v[:, bcols] = _BIG
@@ -450,12 +447,12 @@ class NurbsSurface:
         idx, parts = [], []
         if bcols.size:
             Bu2 = Bu if Bu.shape[0] > 2 else basis_matrix(self.knots_u, self.degree_u, nu, us, 2)
-            Bc = basis_matrix(self.knots_v, self.degree_v, nv, vs[bcols], 2)
+            Bc = Bv[:, bcols] if Bv.shape[0] > 2 else basis_matrix(self.knots_v, self.degree_v, nv, vs[bcols], 2)
             Sg = self._rational(self._homog_grid(us, vs[bcols], 2, Bu2, Bc), 2)  # (3, Nu, ncols)
             idx.append((np.arange(Nu)[:, None] * Nv + bcols[None, :]).ravel())
             parts.append({key: val.reshape(3, -1) for key, val in Sg.items()})
         if brows.size:
-            Br = basis_matrix(self.knots_u, self.degree_u, nu, us[brows], 2)
+            Br = Bu[:, brows] if Bu.shape[0] > 2 else basis_matrix(self.knots_u, self.degree_u, nu, us[brows], 2)
             Bv2 = Bv if Bv.shape[0] > 2 else basis_matrix(self.knots_v, self.degree_v, nv, vs, 2)
             Sg = self._rational(self._homog_grid(us[brows], vs, 2, Br, Bv2), 2)  # (3, nrows, Nv)
             idx.append((brows[:, None] * Nv + np.arange(Nv)[None, :]).ravel())
@@ -464,8 +461,9 @@ class NurbsSurface:
             sp = np.concatenate(suspects)
             idx.append(sp)
             parts.append(self._rational(self._homog_scattered(us[sp // Nv], vs[sp % Nv], 2), 2))
-        flat = np.concatenate(idx)
-        order, first = np.unique(flat, return_index=True)
+        if len(idx) == 1 and not suspects:  # one boundary set: already sorted and unique
+            return idx[0], parts[0]
+        order, first = np.unique(np.concatenate(idx), return_index=True)
         return order, {key: np.concatenate([p_[key] for p_ in parts], axis=1)[:, first] for key in parts[0]}
 
     def _span_widths(self, u, v):
