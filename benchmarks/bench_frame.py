@@ -3,9 +3,12 @@
 composite and readback, for Newell's teapot, teacup and teaspoon at 512, 1024 and 2048 square.
 
 GPU stages are timed with ctx.finish() after the draw, so the GPU's work is counted, not only
-the command submission.  `frame` = G-buffer + GPU edges + composite (no readback), the
-interactive path; the mesh stays on the GPU between frames (steady state).  Medians of
---repeat runs.  numpy runs single-threaded (OPENBLAS_NUM_THREADS=1).
+the command submission.  The stage columns time the passes one by one (draw_gbuffer,
+draw_edges, draw_composite: tone pass + line pass); `frame` times one whole frame as the
+renderer and the window draw it (Renderer.draw_frame: the G-buffer, then the edge pass shading
+as it goes and the line pass; no readback), with the mesh on the GPU (steady state).  Medians
+of --repeat runs, the stages and the frame interleaved.  numpy runs single-threaded
+(OPENBLAS_NUM_THREADS=1).
 
 usage: python benchmarks/bench_frame.py [--repeat 5] [--sizes 512,1024,2048] [--csv bench-out/frame.csv]
 """
@@ -65,7 +68,7 @@ def bench(ctx, scene, size, repeat):
         rows["gbuffer"].append(g)
         rows["edges_gpu"].append(e)
         rows["composite"].append(c)
-        rows["frame"].append(g + e + c)
+        rows["frame"].append(timed(lambda: r.draw_frame(scene, cam, size), ctx.finish)[0])
         rows["readback"].append(timed(r.read_image)[0])
         gb = r.read_gbuffer()
         rows["edges_cpu"].append(timed(lambda gb=gb: detect_edges(gb, scene.style.crease_angle_deg))[0])
@@ -96,7 +99,7 @@ def main(argv=None):
             print(f"  {name} {s}: frame {med['frame']:.1f} ms", flush=True)
     head = ["model", "size", "triangles", *STAGES]
     print(f"\nms per stage, median of {args.repeat}; GL_RENDERER = {renderer}; OPENBLAS_NUM_THREADS=1; "
-          "frame = gbuffer + edges_gpu + composite (no readback)\n")
+          "frame = Renderer.draw_frame (G-buffer, edges + tone, lines; no readback)\n")
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
     for row in results:

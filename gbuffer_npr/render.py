@@ -73,7 +73,7 @@ class Renderer:
     def __init__(self, ctx):
         self.ctx = ctx
         self.gpass = GBufferPass(ctx)
-        self.edge_prog = load_program(ctx, "fullscreen.vert", "edges.frag", {"TILE": TILE, "FULLSCREEN_Z": -1.0})
+        self._edge_progs: dict = {}  # (subpixel, tone key or None) -> edges.frag program
         self._cull_fbo = None  # no colour, the G-buffer's depth buffer: passes on the foreground only
         self._cull_key = None
         self._comp_progs: dict = {}
@@ -161,6 +161,16 @@ class Renderer:
             vao = self._quads[id(prog)] = self.ctx.vertex_array(prog, [])
         return vao
 
+    def _edge_program(self, subpixel: bool, tone: tuple | None):
+        key = (bool(subpixel), tone)
+        prog = self._edge_progs.get(key)
+        if prog is None:
+            defines = {"TILE": TILE, "FULLSCREEN_Z": -1.0, "SUBPIXEL": int(bool(subpixel)), "SHADE": int(tone is not None)}
+            if tone is not None:
+                defines.update(zip(("HAS_METAL", "MODE", "HIGHLIGHTS"), (int(x) for x in tone)))
+            prog = self._edge_progs[key] = load_program(self.ctx, "fullscreen.vert", "edges.frag", defines)
+        return prog
+
     def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = False,
                    depth_jump_px: float = DEPTH_JUMP_PX, line_radius: int = TILE_REACH) -> None:
         """The GPU edge pass into an R8UI bit mask (1 contour, 2 crease, 4 part).
@@ -168,6 +178,9 @@ class Renderer:
         It also lists the TILE x TILE blocks within `line_radius` (+1) pixels of a marked pixel,
         the only blocks the composite's line pass draws (line_list.glsl).
         """
+        self._edge_pass(self._edge_program(subpixel, None), crease_angle, depth_jump_px, line_radius)
+
+    def _edge_pass(self, prog, crease_angle, depth_jump_px, line_radius, fbo=None) -> None:
         ctx = self.ctx
         if self._edges_tex is None or self._edges_tex.size != self.size:
             for o in (self._edges_fbo, self._edges_tex):
@@ -177,23 +190,21 @@ class Renderer:
             self._edges_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._edges_fbo = ctx.framebuffer(color_attachments=[self._edges_tex])
         self._ensure_tiles()
-        for fbo in (self._tiles_fbo, self._edges_fbo):
-            fbo.use()
-            fbo.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only; background pixels stay 0
+        for f in (self._tiles_fbo, self._edges_fbo):
+            f.use()
+            f.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only; background pixels stay 0
         self._reset_tile_list()
         self._edges_tex.bind_to_image(0, read=False, write=True)
         self._tiles_tex.bind_to_image(1, read=True, write=True)
-        prog = self.edge_prog
         self._bind_gbuffer(prog)
         W, H = self.size
         cam = self.camera
         prog["u_thr"].value = float(np.float32(depth_jump_px * cam.ortho_height / H) if cam.is_ortho
                                     else np.float32(depth_jump_px / cam.focal_px(H)))
         prog["u_cos_crease"].value = float(np.float32(np.cos(np.radians(crease_angle))))
-        prog["u_subpixel"].value = bool(subpixel)
         line_radius = max(int(line_radius), 1)
         prog["u_reach"].value = line_radius + 1
-        self._foreground_pass(prog)
+        self._foreground_pass(prog, fbo)
         ctx.memory_barrier()  # edge bits (texelFetch), the tile list (storage, indirect command) next
         self._tiles_radius = line_radius
 
@@ -272,36 +283,16 @@ class Renderer:
             t.filter = (moderngl.NEAREST, moderngl.NEAREST)
         self._tables = (tm, ts)
 
-    def draw_composite(self, style: Style | None = None, light: Light | None = None, background=None,
-                       framebuffer=None) -> None:
-        """Shade and draw lines into this renderer's RGBA8 target, then copy it into `framebuffer`
-        when one is given (a window's screen, of this size).
-
-        Three steps, each on the pixels it needs: a clear to the background, the tone pass on the
-        foreground (depth-tested against the G-buffer), and the line pass on the listed tiles
-        (an indirect draw of the tiles the edge pass listed), blended over both.
-        """
-        ctx = self.ctx
+    def _tone_setup(self, style: Style, light: Light):
+        """Light in view space, the material tables, and the tone program key (metal, mode, highlights)."""
         scene = self.scene
-        style = style or scene.style
-        light = light or scene.light
-        bg = scene.background if background is None else background
-        W, H = self.size
-        widths, white = line_widths(style, H)
-        radius = line_radius(widths, style)
-        if radius > self._tiles_radius:
-            self._draw_tiles(radius)
         lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
         metal = any(p.material.type == "metal" for p in scene.parts)
-        self._ensure_output()
-        self._out_clear_fbo.use()
-        ctx.viewport = (0, 0, W, H)
-        self._out_clear_fbo.clear(*(float(x) for x in bg), 1.0)
-        # tone on the foreground
-        prog = self._composite_program(metal, SHADING_MODES[style.shading], bool(style.highlights))
-        self._bind_gbuffer(prog)
+        return lv, (bool(metal), SHADING_MODES[style.shading], bool(style.highlights))
+
+    def _tone_uniforms(self, prog, style: Style, lv) -> None:
         for i, (name, tex) in enumerate((("u_materials", self._tables[0]), ("u_surfinfo", self._tables[1]))):
             if name in prog:
                 tex.use(5 + i)
@@ -312,12 +303,58 @@ class Renderer:
                 prog[k].value = v
         if "u_bands" in prog:
             prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
-        self._foreground_pass(prog, self._out_fbo, "<")
-        # lines on the listed tiles
+
+    def _clear_output(self, bg) -> None:
+        self._ensure_output()
+        self._out_clear_fbo.use()
+        self.ctx.viewport = (0, 0, *self.size)
+        self._out_clear_fbo.clear(*(float(x) for x in bg), 1.0)
+
+    def _finish_lines(self, style: Style, framebuffer) -> None:
+        widths, white = line_widths(style, self.size[1])
+        radius = line_radius(widths, style)
         if float(widths.max()) > 0.0:
+            if radius > self._tiles_radius:
+                self._draw_tiles(radius)
             self._draw_lines(style, widths, white, radius)
         if framebuffer is not None:
-            ctx.copy_framebuffer(framebuffer, self._out_clear_fbo)
+            self.ctx.copy_framebuffer(framebuffer, self._out_clear_fbo)
+
+    def draw_composite(self, style: Style | None = None, light: Light | None = None, background=None,
+                       framebuffer=None) -> None:
+        """Shade and draw lines (after `draw_edges`) into this renderer's RGBA8 target, then copy
+        it into `framebuffer` when one is given (a window's screen, of this size).
+
+        Three steps, each on the pixels it needs: a clear to the background, the tone pass on the
+        foreground (depth-tested against the G-buffer), and the line pass on the listed tiles
+        (an indirect draw of the tiles the edge pass listed), blended over both.
+        """
+        scene = self.scene
+        style = style or scene.style
+        lv, tone = self._tone_setup(style, light or scene.light)
+        self._clear_output(scene.background if background is None else background)
+        prog = self._composite_program(*tone)
+        self._bind_gbuffer(prog)
+        self._tone_uniforms(prog, style, lv)
+        self._foreground_pass(prog, self._out_fbo, "<")
+        self._finish_lines(style, framebuffer)
+
+    def draw_illustration(self, style: Style | None = None, light: Light | None = None, background=None,
+                          framebuffer=None) -> None:
+        """Edges, tone and lines of the drawn G-buffer: `draw_edges` + `draw_composite` with the
+        edge pass shading each foreground pixel as it goes (one full-screen pass fewer: the
+        G-buffer texels it fetches are the tone's), into this renderer's RGBA8 target and then
+        `framebuffer` when given.  The edge bits are the same as `draw_edges`'s."""
+        scene = self.scene
+        style = style or scene.style
+        lv, tone = self._tone_setup(style, light or scene.light)
+        self._clear_output(scene.background if background is None else background)
+        prog = self._edge_program(style.subpixel_lines, tone)
+        self._bind_gbuffer(prog)
+        self._tone_uniforms(prog, style, lv)
+        self._edge_pass(prog, style.crease_angle_deg, DEPTH_JUMP_PX,
+                        line_radius(line_widths(style, self.size[1])[0], style), fbo=self._out_fbo)
+        self._finish_lines(style, framebuffer)
 
     def _ensure_output(self) -> None:
         ctx = self.ctx
@@ -425,9 +462,7 @@ class Renderer:
         style = style or scene.style
         cam = self.prepare(scene, camera, size, tol_px, reuse=reuse_mesh)
         self.draw_gbuffer()
-        self.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines,
-                        line_radius=line_radius(line_widths(style, self.size[1])[0], style))
-        self.draw_composite(style, framebuffer=framebuffer)
+        self.draw_illustration(style, framebuffer=framebuffer)
         return cam
 
     def render(self, scene: Scene, camera: Camera | None = None, size=(1024, 1024), style: Style | None = None,
@@ -439,7 +474,7 @@ class Renderer:
     def release(self) -> None:
         for o in (self._cull_fbo, self._edges_fbo, self._edges_tex, self._out_fbo, self._out_clear_fbo, self._out_tex,
                   *(self._tables or ()), self._tiles_fbo, self._tiles_tex, self._tile_list, *self._tile_progs.values(),
-                  *self._quads.values(), *self._comp_progs.values(), *self._line_progs.values(), self.edge_prog):
+                  *self._quads.values(), *self._comp_progs.values(), *self._line_progs.values(), *self._edge_progs.values()):
             if o is not None:
                 o.release()
         self.gpass.release()

@@ -756,14 +756,12 @@ class Viewer:
             cam_lo = self.scene.resolved_camera(lo, self.state.camera)
             r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam_lo, lo
             r.draw_gbuffer(cam_lo, lo)
-            r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
-            r.draw_composite(style, self.state.light, self.state.background, framebuffer=self._motion_target(lo))
+            r.draw_illustration(style, self.state.light, self.state.background, framebuffer=self._motion_target(lo))
             self._draw_upscaled(size)
         else:
             r.scene, r.entry, r.camera, r.size = scene, self.tess.entry, cam, tuple(size)
             r.draw_gbuffer(cam, size)
-            r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
-            r.draw_composite(style, self.state.light, self.state.background, framebuffer=screen)
+            r.draw_illustration(style, self.state.light, self.state.background, framebuffer=screen)
         self.moving = moving
         if self.state.overlay and not moving:
             self._update_overlay(cam, size, block=settle)

@@ -6,76 +6,9 @@
 #include "gbuffer_fetch.glsl"
 
 layout(early_fragment_tests) in;
-#ifndef HAS_METAL
-#define HAS_METAL 1
-#endif
-#include "tone.glsl"
-
-uniform sampler2D u_uv;         // RG32F
-uniform usampler2D u_surface;   // R32UI
-uniform sampler2D u_materials;  // (n_parts + 1) x 1 RGBA32F: k_d, a = 1 for metal
-uniform sampler2D u_surfinfo;   // (n_surf + 1) x 1 RGBA32F: metal axis, lo, hi, white band
-
-uniform vec3 u_light;           // unit, toward the light, view space
-uniform vec4 u_gooch;           // b, y, alpha, beta
-uniform float u_shininess;
-uniform float u_bands[20];
+#include "shade.glsl"
 
 out vec4 o_color;
-
-// MODE (SHADING_MODES: 0 gooch, 1 two-light, 2 phong, 3 diffuse, 4 none) and HIGHLIGHTS are
-// compiled in: llvmpipe runs every side of a branch, so each program holds one tone model only
-#ifndef MODE
-#define MODE 0
-#endif
-#ifndef HIGHLIGHTS
-#define HIGHLIGHTS 1
-#endif
-
-vec3 shade(ivec2 p, uint part) {
-    vec4 mat = texelFetch(u_materials, ivec2(int(part), 0), 0);
-    vec3 kd = mat.rgb;
-#if MODE == 4
-    return kd;
-#else
-    vec3 n = normal_at(p);
-    float nl = dot(n, u_light);
-#if MODE == 0
-    vec3 c = gooch_tone(nl, kd, u_gooch);
-    bool spec = HIGHLIGHTS != 0;
-#elif MODE == 1
-    vec3 c = two_light_tone(nl, kd, u_gooch);
-    bool spec = false;   // ch. 5.2: Phong highlight off in the two-light approximation
-#elif MODE == 2
-    vec3 c = diffuse_tone(nl, kd);
-    bool spec = true;
-#else
-    vec3 c = diffuse_tone(nl, kd);
-    bool spec = false;
-#endif
-#if HAS_METAL
-    if (mat.a > 0.5) {          // metal: stripes along the parametric axis of greater curvature
-        uint s = texelFetch(u_surface, p, 0).r;
-        vec4 info = texelFetch(u_surfinfo, ivec2(int(s), 0), 0);
-        vec2 uv = texelFetch(u_uv, p, 0).rg;
-        float t = (info.x < 0.5 ? uv.x : uv.y);
-        t = (info.z > info.y) ? (t - info.y) / (info.z - info.y) : 0.5;
-        float x = clamp(t * 20.0 - 0.5, 0.0, 19.0);
-        int i0 = int(floor(x));
-        int i1 = min(i0 + 1, 19);
-        int w = int(info.w + 0.5);
-        float b0 = (i0 == w) ? 1.0 : u_bands[i0];
-        float b1 = (i1 == w) ? 1.0 : u_bands[i1];
-        c = vec3(mix(b0, b1, x - float(i0)));
-        spec = false;
-    }
-#endif
-#if MODE == 0 || MODE == 2
-    if (spec) c = mix(c, vec3(1.0), phong_specular(n, u_light, view_dir(p), u_shininess));
-#endif
-    return clamp(c, 0.0, 1.0);
-#endif
-}
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);

@@ -8,11 +8,20 @@
 // contour placed on a background pixel is stored there by its foreground neighbour, which
 // evaluates the very same pair (bits for both pixels of a pair come out of one evaluation).
 // Background pixels keep the cleared 0.
+#ifndef SUBPIXEL
+#define SUBPIXEL 0          // 1: the sub-pixel contour and crossing placement (edges.py subpixel=True)
+#endif
+#ifndef SHADE
+#define SHADE 0             // 1: also tone-shade the pixel into colour 0 (Renderer.draw_illustration)
+#endif
 #include "gbuffer_fetch.glsl"
+#if SHADE
+#include "shade.glsl"
+out vec4 o_color;
+#endif
 
 uniform float u_thr;        // depth_jump_px / f_px (perspective) or depth_jump_px * ortho_height / H
 uniform float u_cos_crease;
-uniform bool u_subpixel;
 
 layout(early_fragment_tests) in;
 
@@ -41,8 +50,12 @@ Px load(ivec2 p) {
     r.z = r.fg ? gm.w : 0.0;
     r.w = r.fg ? (u_ortho ? r.z : 1.0 / r.z) : 0.0;
     r.n = r.fg ? gm.xyz : vec3(0.0);
+#if SUBPIXEL
     float g = r.fg ? max(dot(r.n, view_dir(p)), 0.0) : 0.0;
     r.g2 = g * g;
+#else
+    r.g2 = 0.0;
+#endif
     return r;
 }
 
@@ -58,7 +71,7 @@ uvec2 pair_bits(Px m, Px p, Px q, Px q2, bool valid) {
     bool p_near = both ? (p.z <= q.z) : p.fg;
     bool disc = jump || (p.fg != q.fg);
     bool shift = false;
-    if (u_subpixel && disc) {
+    if (SUBPIXEL != 0 && disc) {
         float gn = p_near ? p.g2 : q.g2;
         float gi = p_near ? m.g2 : q2.g2;
         bool fi = p_near ? m.fg : q2.fg;
@@ -71,7 +84,7 @@ uvec2 pair_bits(Px m, Px p, Px q, Px q2, bool valid) {
     if (both && !jump) {
         // two sheets meeting: the pixel nearer the crossing of both sides' extrapolated w
         bool side_p = p_near;
-        if (u_subpixel) {
+        if (SUBPIXEL != 0) {
             float f_p = p.w - (q.w + q.w - q2.w);
             float f_q = (p.w + p.w - m.w) - q.w;
             if (m.fg && q2.fg && f_p * f_q < 0.0) side_p = abs(f_p) <= abs(f_q);
@@ -95,6 +108,9 @@ void main() {
     uvec2 d = pair_bits(v_1, c, v1, v2, inside(x + V));     // (c, below in the CPU's rows)
     uvec2 u = pair_bits(v_2, v_1, c, v1, inside(x - V));    // (above, c)
     uint bits = r.x | l.y | d.x | u.y;
+#if SHADE
+    o_color = vec4(shade(x, c.id), 1.0);
+#endif
     imageStore(u_edges_img, x, uvec4(bits));
     // a background neighbour has no fragment of its own: its (sub-pixel contour) bit from here
     uint spill = 0u;
