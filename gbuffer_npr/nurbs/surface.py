@@ -369,7 +369,7 @@ class NurbsSurface:
         m = rows * Nv
         H = np.empty((2, 4, rows, Nv))  # A, A_u
         Hv = np.empty((4, rows, Nv))  # A_v
-        a, b, n = (np.empty((3, m)) for _ in range(3))
+        n = np.empty((3, m))
         nn2, t = np.empty(m), np.empty(m)
         ok = np.empty(m, dtype=bool)
         is_brow = np.zeros(Nu, bool)
@@ -381,7 +381,7 @@ class NurbsSurface:
             k = nb * Nv
             if nb < rows:  # the last, shorter block
                 H, Hv = np.empty((2, 4, nb, Nv)), np.empty((4, nb, Nv))
-                a, b, n = a[:, :k], b[:, :k], n[:, :k]
+                n = n[:, :k]
                 nn2, t, ok = nn2[:k], t[:k], ok[:k]
             np.matmul(X[:, :, i0:i1], BvT0, out=H)
             np.matmul(X[0, :, i0:i1], BvT1, out=Hv)
@@ -391,10 +391,11 @@ class NurbsSurface:
             for x in range(3):
                 np.multiply(A[x], t, out=S[x])
             # w S_u = A_u - w_u S, w S_v = A_v - w_v S: the directions of S_u, S_v (w > 0)
-            np.multiply(Au[3], S, out=a)
-            np.subtract(Au[:3], a, out=a)
-            np.multiply(Av[3], S, out=b)
-            np.subtract(Av[:3], b, out=b)
+            a, b = Au[:3], Av[:3]  # in place: fewer buffers, a smaller working set
+            np.multiply(Au[3], S, out=n)
+            np.subtract(a, n, out=a)
+            np.multiply(Av[3], S, out=n)
+            np.subtract(b, n, out=b)
             for x, y, z in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):  # n = a x b
                 np.multiply(a[y], b[z], out=n[x])
                 np.multiply(a[z], b[y], out=t)
