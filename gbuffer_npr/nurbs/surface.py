@@ -419,8 +419,7 @@ class NurbsSurface:
             if not nn2.max() < np.inf:
                 nn2[~np.isfinite(nn2)] = 1.0
             np.sqrt(nn2, out=t)
-            np.divide(1.0, t, out=t)
-            np.multiply(n, t, out=N_out[i0:i1].reshape(k, 3).T)
+            np.divide(n, t, out=N_out[i0:i1].reshape(k, 3).T)
         Nf = N_out.reshape(-1, 3).T  # component-first view
         if bcols.size or brows.size or suspects:
             idx, Sd = self._grid_fix_derivatives(us, vs, Bu, Bv, brows, bcols, suspects)
