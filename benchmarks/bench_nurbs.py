@@ -1,7 +1,7 @@
 """Surface evaluation: points plus unit normals on a 256 x 256 grid, ours against geomdl and splipy.
 
 Run with single-threaded BLAS (the script sets OPENBLAS_NUM_THREADS=1 before numpy loads):
-    python benchmarks/bench_nurbs.py [--repeats N] [--csv out.csv]
+    python benchmarks/bench_nurbs.py [--repeats N] [--json out.json]
 Prints a markdown table (median of repeats, ratios measured in the same run) and the pole-normal
 error of each library on the rational sphere (analytic normal: the radial direction).
 splipy is GPL: benchmark-only, never imported by the package.

@@ -28,7 +28,7 @@ def basis_ders(knots: np.ndarray, degree: int, span: np.ndarray, t: np.ndarray, 
     Each level of the triangular scheme is one set of array operations over all functions of
     that degree (loops run over the degree only).  Derivatives: the k-th derivative of a degree-p
     function is a combination of the degree p - k ones kept from the scheme, its coefficients
-    differenced k times (P&T eq. 2.9: N'_{i,d} = d N_{i,d-1} / (u_{i+d} - u_i)
+    differenced k times (P&T sec. 2.3: N'_{i,d} = d N_{i,d-1} / (u_{i+d} - u_i)
     - d N_{i+1,d-1} / (u_{i+d+1} - u_{i+1})); 0 / 0 is 0 as in A2.3.
     """
     p = degree

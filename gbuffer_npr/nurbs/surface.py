@@ -616,6 +616,8 @@ class NurbsSurface:
         t1 = S_u x b1 + a1 x S_v, t2 = a1 x b1.  The first term that is not negligible wins.
         At boundaries a normal whose zeroth-order term is < 1% of the first-order change across
         a span counts as degenerate (nearly collapsed rows such as the Newell lid knob's).
+        S: the rational derivatives up to order 2 at (u, v) (`_rational` of order 2) where the
+        caller has them (the tensor-grid path); computed here otherwise.
         """
         (u0, u1), (v0, v1) = self.domain
         interior = (du == 0) & (dv == 0)
