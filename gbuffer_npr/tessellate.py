@@ -332,8 +332,9 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     size : (W, H)
     tol_px : float
         Chordal error bound in pixels (default 0.5).
-    tol_world : float, optional
-        Chordal error bound in world units (view-independent tessellation).
+    tol_world : float or callable, optional
+        Chordal error bound in world units (view-independent tessellation), or a function of the
+        world points (..., 3) giving the bound there (the smallest over a span's samples is used).
     cull : bool
         Give nothing to surfaces outside the view frustum.
     max_bytes : int, optional
@@ -349,7 +350,9 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     part_of = scene.part_of_surface()
     cam = scene.resolved_camera(size, camera) if (camera is None or camera.near is None) else camera
     H = size[1]
-    if tol_world is not None:
+    if callable(tol_world):
+        tol_fn = tol_world
+    elif tol_world is not None:
         def tol_fn(P):
             return np.full(P.shape[:-1], float(tol_world))
     else:

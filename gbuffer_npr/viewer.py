@@ -176,6 +176,18 @@ def needed_tolerance(scene: Scene, camera: Camera, size, tol_px: float) -> float
     return float(tol_px * camera.pixel_size_at(d, H))
 
 
+def orbit_reach(scene: Scene, camera: Camera):
+    """(centre, eye distance, nearest distance) behind `needed_tolerance`, for per-point bounds
+    (None for orthographic views, whose pixel size does not depend on depth)."""
+    if camera.is_ortho:
+        return None
+    lo, hi = scene.bounds()
+    c = 0.5 * (lo + hi)
+    r = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
+    d = float(np.linalg.norm(np.asarray(camera.eye) - c))
+    return tuple(c.tolist()), d, max(d - r, 0.02 * r)
+
+
 @dataclass
 class TessellationCache:
     """One reusable mesh for a scene, re-tessellated on a worker thread when the view needs it.
@@ -197,13 +209,26 @@ class TessellationCache:
     _failed_tol: float | None = None
     _pool: ThreadPoolExecutor = field(default_factory=lambda: ThreadPoolExecutor(1, "gbuffer-npr-tessellate"))
 
-    def _make(self, tol_world: float):
+    def _make(self, tol_world: float, reach=None):
+        """A mesh for any view whose needed tolerance is `tol_world` (at the bounding sphere's
+        nearest point).  With `reach` = (centre, eye distance d, d_near) of a perspective view,
+        the bound is per point: a point P is never nearer than d - |P - c| to an eye at distance d
+        from the centre (orbits, the light and style keep it valid), so only the parts that can
+        come near get the finest cells."""
         from .render import _MeshEntry
         from .shading import metal_axes
         from .tessellate import tessellate
 
         t0 = time.perf_counter()
-        mesh = tessellate(self.scene, None, (1, 1), tol_world=tol_world, cull=False)
+        tol = tol_world
+        if reach is not None:
+            c, d, d_near = reach
+
+            def tol(P, c=np.asarray(c), d=float(d), d_near=float(d_near), t=float(tol_world)):
+                nearest = np.maximum(d - np.linalg.norm(P - c, axis=-1), d_near)
+                return t * (nearest / d_near)
+
+        mesh = tessellate(self.scene, None, (1, 1), tol_world=tol, cull=False)
         entry = _MeshEntry(mesh, None, None, metal_axes(mesh), (0.0, 1.0))
         return entry, tol_world, (time.perf_counter() - t0) * 1e3
 
@@ -228,12 +253,12 @@ class TessellationCache:
             self._future = None
         need = needed_tolerance(self.scene, camera, size, self.tol_px)
         if self.entry is None:
-            self._take(self._make(need))  # the first frame has nothing else to show
+            self._take(self._make(need, orbit_reach(self.scene, camera)))  # the first frame has nothing else to show
             return True
         ratio = self.tol_world / need
         failed = self._failed_tol is not None and max(self._failed_tol / need, need / self._failed_tol) < self.factor
         if self._future is None and not failed and not (1 / self.factor < ratio < self.factor):
-            self._future, self._future_tol = self._pool.submit(self._make, need), need
+            self._future, self._future_tol = self._pool.submit(self._make, need, orbit_reach(self.scene, camera)), need
             if block:
                 return self.update(camera, size, block=True) or changed
         return changed

@@ -296,3 +296,38 @@ def test_motion_scale_moving_frames_then_full_resolution_at_rest(tmp_path):
     ref = offscreen(tmp_path / "view.json")
     assert img.shape == ref.shape
     assert (np.abs(img - ref).max(axis=-1) > 24).mean() <= 0.01
+
+
+def test_window_mesh_meets_the_pixel_tolerance_from_every_orbit_view():
+    """The window's one mesh (per-point bound: a point is never nearer than d - |P - c|) measured
+    against the surface: every triangle's chordal error, in pixels at its own depth, stays under
+    the tolerance for eye positions all around the orbit and above/below it."""
+    scene = load_default_scene()
+    size = (640, 480)
+    cam = scene.resolved_camera(size)
+    cache = TessellationCache(scene, tol_px=0.5)
+    cache.update(cam, size)
+    mesh = cache.entry.mesh
+    g = np.linspace(0, 1, 6)
+    b1, b2 = np.meshgrid(g, g, indexing="ij")
+    keep = b1 + b2 <= 1
+    bary = np.stack([1 - b1[keep] - b2[keep], b1[keep], b2[keep]], -1)
+    tri = mesh.triangles.astype(np.int64)
+    sid = mesh.surface[tri[:, 0]]
+    err = np.zeros(len(tri))
+    for k, s in enumerate(scene.surfaces):
+        sel = np.nonzero(sid == k + 1)[0]
+        uv = np.einsum("kj,tjc->tkc", bary, mesh.uv[tri[sel]])
+        lin = np.einsum("kj,tjc->tkc", bary, mesh.positions[tri[sel]])
+        err[sel] = np.linalg.norm(s.evaluate(uv[..., 0], uv[..., 1]) - lin, axis=-1).max(axis=1)
+    centroid = mesh.positions[tri].mean(axis=1)
+    worst = 0.0
+    for yaw, pitch in itertools.product(range(0, 360, 30), (-60.0, 0.0, 60.0)):
+        c = scene.resolved_camera(size, turntable(cam, float(yaw), pitch))
+        depth = -c.to_view(mesh.positions[tri])[..., 2].min(axis=1)
+        ahead = depth > 0
+        px = err[ahead] / c.pixel_size_at(depth[ahead], size[1])
+        worst = max(worst, float(px.max()))
+    assert worst <= 0.5, worst
+    assert worst >= 0.05  # and not absurdly fine: the bound follows the view
+    cache.close()
