@@ -8,11 +8,11 @@ Two rows, measured in the same run on the same machine:
   compilation, the first tessellation) is left out.
 - window --motion-scale 2: the same, drawing the moving view at half resolution stretched over
   the window (the final, resting frame is full resolution).
-- offscreen: the same Renderer passes through EGL into an offscreen target for the same orbit
-  cameras and the same reused mesh, timed with ctx.finish() after each frame (the baseline: what
-  the passes cost with no window).
-Plus the median milliseconds of each pass offscreen (G-buffer, edges, composite), which is
-where a frame goes.  Medians over the orbit; numpy single-threaded (OPENBLAS_NUM_THREADS=1).
+- offscreen: the same Renderer passes (draw_gbuffer + draw_illustration, as the window draws)
+  through EGL into an offscreen target for the same orbit cameras and the same reused mesh,
+  timed with ctx.finish() after each frame (the baseline: what the passes cost with no window).
+Plus the median milliseconds of each pass offscreen run one by one (G-buffer, edges, composite:
+tone + lines), which is where a frame goes.  Medians over the orbit; numpy single-threaded (OPENBLAS_NUM_THREADS=1).
 
 usage: python benchmarks/bench_view.py [--size 1024x768] [--frames 360] [--quick] [--csv out.csv]
 """
@@ -75,20 +75,24 @@ def offscreen_run(size, frames, orbit):
             cam = turntable(cam, orbit, 0.0, scene.up)
         fitted = scene.resolved_camera(size, cam)
         tess.update(fitted, size, block=True)
-        t0 = time.perf_counter()
         r.scene, r.entry, r.camera, r.size = scene, tess.entry, fitted, size
+        t0 = time.perf_counter()  # the window's frame: G-buffer, then edges + tone and lines
         r.draw_gbuffer(fitted, size)
+        r.draw_illustration(style)
         ctx.finish()
         t1 = time.perf_counter()
-        r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
+        r.draw_gbuffer(fitted, size)  # the same passes one by one, for where the time goes
         ctx.finish()
         t2 = time.perf_counter()
-        r.draw_composite(style)
+        r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
         ctx.finish()
         t3 = time.perf_counter()
+        r.draw_composite(style)
+        ctx.finish()
+        t4 = time.perf_counter()
         if i:
-            frame_ms.append((t3 - t0) * 1e3)
-            for k, a, b in (("gbuffer", t0, t1), ("edges", t1, t2), ("composite", t2, t3)):
+            frame_ms.append((t1 - t0) * 1e3)
+            for k, a, b in (("gbuffer", t1, t2), ("edges", t2, t3), ("composite", t3, t4)):
                 passes[k].append((b - a) * 1e3)
     info = ctx.info.get("GL_RENDERER", "")
     tri = tess.entry.mesh.n_triangles
