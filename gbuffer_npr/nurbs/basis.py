@@ -16,7 +16,7 @@ def find_span(knots: np.ndarray, degree: int, n_ctrl: int, t: np.ndarray) -> np.
     before its start in the first.
     """
     k = np.searchsorted(knots, t, side="right") - 1
-    return np.clip(k, degree, n_ctrl - 1)
+    return np.minimum(np.maximum(k, degree), n_ctrl - 1)  # np.clip, without its Python overhead
 
 
 def basis_ders(knots: np.ndarray, degree: int, span: np.ndarray, t: np.ndarray, n_ders: int) -> np.ndarray:
@@ -53,7 +53,7 @@ def basis_ders(knots: np.ndarray, degree: int, span: np.ndarray, t: np.ndarray, 
             N[1:] += L * temp
             levels.append(N)
         ders[0] = N
-        C = np.broadcast_to(np.eye(p + 1)[:, :, None], (p + 1, p + 1, n))  # derivative k of function r
+        C = np.eye(p + 1)[:, :, None]  # C[r, m]: derivative k of function r in degree p - k functions m
         for k in range(1, nd + 1):
             d = p - k + 1
             s = np.arange(1, d + 1)[:, None]
@@ -71,8 +71,7 @@ def basis_matrix(knots: np.ndarray, degree: int, n_ctrl: int, t: np.ndarray, n_d
     d = basis_ders(knots, degree, span, t, n_ders)  # (k, r, i)
     out = np.zeros((n_ders + 1, t.shape[0], n_ctrl))
     cols = span[None, :] - degree + np.arange(degree + 1)[:, None]  # (r, i)
-    rows = np.broadcast_to(np.arange(t.shape[0])[None, :], cols.shape)
-    out[:, rows, cols] = d
+    out[:, np.arange(t.shape[0])[None, :], cols] = d  # rows broadcast against cols (r, i)
     return out
 
 

@@ -354,9 +354,7 @@ class NurbsSurface:
         thr = np.full(starts.size, np.inf)
         if us.min() >= u0 and us.max() <= u1 and vs.min() >= v0 and vs.max() <= v1:
             with np.errstate(all="ignore"):
-                P3 = self.control_points.reshape(-1, 3)
-                D = 2.0 * (float(np.linalg.norm(np.ptp(P3, axis=0))) + 1e-12 * float(np.abs(P3).max()))
-                K = (float(self.weights.max()) * D) ** 2
+                K = self._hull_bound()
                 ca = np.abs(Bu[1]).sum(axis=1) ** 2 * LuLu * K  # bound of |a|^2 Lu^2, per row
                 cb = np.abs(Bv[1]).sum(axis=1) ** 2 * LvLv * K  # bound of |b|^2 Lv^2, per column
                 g = (np.maximum.reduceat(ca / Lu, starts) * (1.0 / Lv).max()
@@ -388,8 +386,7 @@ class NurbsSurface:
             A, Au, Av = H[0].reshape(4, k), H[1].reshape(4, k), Hv.reshape(4, k)
             S = P_out[i0:i1].reshape(k, 3).T  # the points, written in place (component-first view)
             np.divide(1.0, A[3], out=t)
-            for x in range(3):
-                np.multiply(A[x], t, out=S[x])
+            np.multiply(A[:3], t, out=S)
             # w S_u = A_u - w_u S, w S_v = A_v - w_v S: the directions of S_u, S_v (w > 0)
             a, b = Au[:3], Av[:3]  # in place: fewer buffers, a smaller working set
             np.multiply(Au[3], S, out=n)
@@ -437,6 +434,17 @@ class NurbsSurface:
         if any(self._near_collapsed):  # keeps unit length
             self._mend_near_collapsed(np.repeat(us, Nv), np.tile(vs, Nu), Nf, np.repeat(Lu, Nv), np.tile(Lv, Nu))
         return P_out, N_out
+
+    def _hull_bound(self) -> float:
+        """(w_max D)^2, D twice the control net's diameter (with room for rounding): |w S_u| and
+        |w S_v| are at most w_max D times the sum of |N'| inside the domain (convex hull)."""
+        K = getattr(self, "_hull_bound_cache", None)
+        if K is None:
+            P3 = self.control_points.reshape(-1, 3)
+            D = 2.0 * (float(np.linalg.norm(np.ptp(P3, axis=0))) + 1e-12 * float(np.abs(P3).max()))
+            K = (float(self.weights.max()) * D) ** 2
+            self._hull_bound_cache = K
+        return K
 
     def _grid_fix_derivatives(self, us, vs, Bu, Bv, brows, bcols, suspects):
         """Flat grid indices (sorted, unique) of the points to mend and their rational derivatives
@@ -797,7 +805,7 @@ class NurbsSurface:
 
 def _cross(a, b):
     """Cross product of component-first arrays (3, ...)."""
-    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out = np.empty(a.shape if a.shape == b.shape else np.broadcast_shapes(a.shape, b.shape))
     t = np.empty(out.shape[1:])
     for i, j, k in ((0, 1, 2), (1, 2, 0), (2, 0, 1)):
         np.multiply(a[j], b[k], out=out[i])
