@@ -169,7 +169,11 @@ def main():
     for r in rows:
         sp = r.get("splipy_ms")
         gd = r.get("geomdl_ms")
-        print(f"| {r['surface']} | {r['ours_ms']:.2f} | {sp:.2f} | {gd:.0f} | {sp / r['ours_ms']:.1f}x | {gd / r['ours_ms']:.0f}x |")
+        def cell(x, f):  # a peer that is not installed: a dash (pip install -e ".[test]" brings both)
+            return "-" if x is None else format(x, f)
+
+        print(f"| {r['surface']} | {r['ours_ms']:.2f} | {cell(sp, '.2f')} | {cell(gd, '.0f')} | "
+              f"{cell(sp and sp / r['ours_ms'], '.1f')}x | {cell(gd and gd / r['ours_ms'], '.0f')}x |")
     s = rows[-1]
     def fmt(x):
         return f"{x:.2e}" if isinstance(x, float) else str(x)
