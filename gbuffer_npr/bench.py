@@ -86,12 +86,18 @@ class Plan:
     big_grid: int  # the many-parts scene is big_grid x big_grid objects
     big_levels: tuple = ()  # Srf-Node levels on the many-parts scene (its precompute is slow)
     big_ref_level: int = 6  # objects span ~1/6 of the image: level 6 there is finer than 7 on one object
+    big_tols: tuple = ()  # extra mesh tolerances on the many-parts scene (its finest: >= 1M triangles)
 
     def levels_for(self, model: str) -> tuple:
         return self.big_levels if model == "many-parts" else self.levels
 
     def ref_level_for(self, model: str) -> int:
         return self.big_ref_level if model == "many-parts" else self.ref_level
+
+    def mesh_tols_for(self, model: str) -> list:
+        """Tessellation tolerances of the mesh methods, coarse to fine (the peers' included)."""
+        extra = self.big_tols if model == "many-parts" else ()
+        return sorted(set(self.mesh_tols) | {self.peer_tol} | set(extra), reverse=True)
 
 
 def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
@@ -108,7 +114,7 @@ def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
                 ref_level=7, sizes=(256, 512, 1024, 2048, 4096), levels=(1, 2, 3, 4, 5, 6),
                 mesh_tols=(2.0, 1.0, 0.5, 0.25, 0.1), peer_tol=0.1, repeats=7, budget_s=4.0,
                 blender_models=("torus", "teapot"), freestyle=True, nurbs_eval=True, big_grid=7,
-                big_levels=(1, 2, 3, 4), big_ref_level=6)
+                big_levels=(1, 2, 3, 4), big_ref_level=6, big_tols=(0.05,))
 
 
 # ---------------------------------------------------------------------------- timing
@@ -201,7 +207,7 @@ def _moved(surface, scale: float, centre, offset):
 
 def many_parts_scene(n: int = 5):
     """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 7 and 1024 x
-    1024, 0.1 px tessellation gives over a million triangles).  Each object is scaled to a unit
+    1024: 586k triangles at 0.1 px, 1.2M at 0.05 px, the full plan's `big_tols`).  Each object is scaled to a unit
     box; the scene is JSON-equivalent (`scene_json`)."""
     from .loaders import load_default_scene
     from .scene import Material, Part, Scene
@@ -522,8 +528,7 @@ class Suite:
         R, r, ctx = self.plan.ref_size, self.renderer, self.ctx
         size = (R, R)
         meshes = {}
-        tols = sorted(set(self.plan.mesh_tols) | {self.plan.peer_tol}, reverse=True)
-        for tol in tols:
+        for tol in self.plan.mesh_tols_for(m.name):
             samples, ms = self.time_views(m.views, lambda k, cam, tol=tol: (
                 lambda: tessellate(m.scene, cam, size, tol_px=tol)))
             if tol == self.plan.peer_tol:
@@ -1149,7 +1154,7 @@ def plot_time_vs_model_size(rows, path) -> tuple[bool, dict]:
 def _steps(plan: Plan) -> int:
     n = 0
     for m in plan.models:
-        n += (0 if m == "many-parts" else len(plan.sizes)) + len(set(plan.mesh_tols) | {plan.peer_tol})
+        n += (0 if m == "many-parts" else len(plan.sizes)) + len(plan.mesh_tols_for(m))
         n += len(plan.levels_for(m)) + 3
     return n + (1 if plan.nurbs_eval else 0)
 

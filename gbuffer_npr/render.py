@@ -350,8 +350,7 @@ class Renderer:
         lv, tone = self._tone_setup(style, light or scene.light)
         self._clear_output(scene.background if background is None else background)
         prog = self._edge_program(style.subpixel_lines, tone)
-        self._bind_gbuffer(prog)
-        self._tone_uniforms(prog, style, lv)
+        self._tone_uniforms(prog, style, lv)  # the G-buffer is bound by the edge pass
         self._edge_pass(prog, style.crease_angle_deg, DEPTH_JUMP_PX,
                         line_radius(line_widths(style, self.size[1])[0], style), fbo=self._out_fbo)
         self._finish_lines(style, framebuffer)

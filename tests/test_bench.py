@@ -145,3 +145,16 @@ def test_fastest_per_level_and_headline_ratios():
     hl = {(lab, p.method): ratio for lab, _, p, ratio, _ in bench.headline(rows)}
     assert hl[("full frame", "Blender Line Art")] == pytest.approx(10.0)
     assert hl[("mesh silhouettes", "VTK vtkPolyDataSilhouette")] == pytest.approx(12.0)
+
+
+def test_full_plan_has_a_scene_of_a_million_triangles():
+    """Issue 6: one scene of at least 1M triangles (many parts) in the full plan, at its finest
+    mesh tolerance, from each of its views."""
+    from gbuffer_npr.tessellate import tessellate
+
+    plan = bench.plan_for()
+    (model,) = [m for m in bench.bench_models(bench.Plan(**{**plan.__dict__, "models": ("many-parts",)}))]
+    size = (plan.ref_size, plan.ref_size)
+    finest = plan.mesh_tols_for("many-parts")[-1]
+    counts = [tessellate(model.scene, cam, size, tol_px=finest).n_triangles for cam in model.views]
+    assert len(model.scene.parts) >= 40 and min(counts) >= 1_000_000, counts
