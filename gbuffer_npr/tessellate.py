@@ -441,7 +441,9 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
         U, V = np.meshgrid(us, vs, indexing="ij")
         idx = np.arange(nu_ * nv_, dtype=np.int64).reshape(nu_, nv_) + offset
         a, b, c, d = idx[:-1, :-1], idx[1:, :-1], idx[1:, 1:], idx[:-1, 1:]
-        tris.append(np.concatenate([np.stack([a, b, c], -1).reshape(-1, 3), np.stack([a, c, d], -1).reshape(-1, 3)]))
+        # the two triangles of a cell next to each other, cells row by row: neighbours in the index
+        # buffer are neighbours on screen (llvmpipe's vertex cache and binning: 6-7% off the G-buffer)
+        tris.append(np.stack([np.stack([a, b, c], -1), np.stack([a, c, d], -1)], -2).reshape(-1, 3))
         pos.append(P.reshape(-1, 3))
         nrm.append(N.reshape(-1, 3))
         uvs.append(np.stack([U.ravel(), V.ravel()], -1))
