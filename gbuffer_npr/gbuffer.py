@@ -99,7 +99,7 @@ class MeshBuffers:
     """A mesh's vertex arrays on the GPU for one view (positions are view-relative), with a
     vertex array per program that draws them."""
 
-    def __init__(self, ctx, program, mesh, camera: Camera):
+    def __init__(self, ctx, mesh, camera: Camera):
         self.ctx = ctx
         pv, nv = mesh.view_arrays(camera)
         self.n_triangles = mesh.n_triangles
@@ -107,7 +107,6 @@ class MeshBuffers:
             pv, nv, mesh.uv.astype(np.float32), mesh.part.astype(np.uint32), mesh.surface.astype(np.uint32))]
         self.ibo = ctx.buffer(np.ascontiguousarray(mesh.triangles, dtype=np.uint32).tobytes())
         self._vaos: dict = {}
-        self.vao = self.vao_for(program)
 
     def vao_for(self, program):
         vao = self._vaos.get(id(program))
@@ -156,16 +155,15 @@ class GBufferPass:
             self.targets = GBufferTargets(self.ctx, size, self.raw)
         return self.targets
 
-    def upload(self, mesh, camera: Camera, program=None) -> MeshBuffers:
-        """Vertex buffers of `mesh` for `camera` (re-used while mesh and camera stay)."""
-        program = program or self.program
+    def upload(self, mesh, camera: Camera) -> MeshBuffers:
+        """Vertex buffers of `mesh` for `camera` (re-used while mesh and camera stay; draw them with
+        `vao_for(program)`)."""
         key = (id(mesh), camera)
         if self._mesh_key != key:
             if self._buffers is not None:
                 self._buffers.release()
-            self._buffers = MeshBuffers(self.ctx, program, mesh, camera)
+            self._buffers = MeshBuffers(self.ctx, mesh, camera)
             self._mesh_key = key
-        self._buffers.vao = self._buffers.vao_for(program)
         return self._buffers
 
     def draw(self, mesh, camera: Camera, size, framebuffer=None, with_uv: bool = True) -> None:
@@ -195,7 +193,7 @@ class GBufferPass:
         fbo.use()
         if mesh.n_triangles == 0:
             return
-        bufs = self.upload(mesh, camera, prog)
+        bufs = self.upload(mesh, camera)
         prog["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
         prog["u_ortho"].value = bool(camera.is_ortho)
         W, H = int(size[0]), int(size[1])
@@ -208,7 +206,7 @@ class GBufferPass:
         ctx.depth_func = ">"
         self.raw.reversed_z(True)
         try:
-            bufs.vao.render(4)  # GL_TRIANGLES
+            bufs.vao_for(prog).render(4)  # GL_TRIANGLES
         finally:
             self.raw.reversed_z(False)
             ctx.depth_func = "<"

@@ -132,7 +132,7 @@ class Renderer:
         size = tuple(size or self.size)
         self.camera, self.size = cam, size
         if with_uv is None:
-            with_uv = any(p.material.type == "metal" for p in self.scene.parts) if self.scene is not None else True
+            with_uv = self.scene.has_metal if self.scene is not None else True
         self.gpass.draw(self.entry.mesh, cam, size, with_uv=with_uv)
 
     def read_gbuffer(self):
@@ -289,7 +289,7 @@ class Renderer:
         lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
-        metal = any(p.material.type == "metal" for p in scene.parts)
+        metal = scene.has_metal
         return lv, (bool(metal), SHADING_MODES[style.shading], bool(style.highlights))
 
     def _tone_uniforms(self, prog, style: Style, lv) -> None:

@@ -123,6 +123,11 @@ class Scene:
         """Part number (1-based) of each surface, in surface order."""
         return np.array([i + 1 for i, p in enumerate(self.parts) for _ in p.surfaces], dtype=np.uint32)
 
+    @property
+    def has_metal(self) -> bool:
+        """Whether any part has the metal material (the only reader of the surface and uv targets)."""
+        return any(p.material.type == "metal" for p in self.parts)
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         los, his = zip(*(s.bounds() for s in self.surfaces))
         return np.min(los, axis=0), np.max(his, axis=0)

@@ -163,22 +163,10 @@ def light_in_space(light: Light, space: str, camera: Camera) -> Light:
 
 
 # ---------------------------------------------------------------------------- tessellation
-def needed_tolerance(scene: Scene, camera: Camera, size, tol_px: float) -> float:
-    """World tolerance that is at most `tol_px` pixels anywhere on the scene in this view: the
-    pixel size at the nearest point of the bounding sphere (never nearer than 2% of its radius)."""
-    lo, hi = scene.bounds()
-    c = 0.5 * (lo + hi)
-    r = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
-    H = int(size[1])
-    if camera.is_ortho:
-        return float(tol_px * camera.ortho_height / H)
-    d = max(float(np.linalg.norm(np.asarray(camera.eye) - c)) - r, 0.02 * r)
-    return float(tol_px * camera.pixel_size_at(d, H))
-
-
 def orbit_reach(scene: Scene, camera: Camera):
-    """(centre, eye distance, nearest distance) behind `needed_tolerance`, for per-point bounds
-    (None for orthographic views, whose pixel size does not depend on depth)."""
+    """(centre c, eye distance d, nearest distance d_near) of the scene's bounding sphere seen from
+    a perspective eye, d_near = d - r but never under 2% of the radius (None for orthographic views,
+    whose pixel size does not depend on depth)."""
     if camera.is_ortho:
         return None
     lo, hi = scene.bounds()
@@ -186,6 +174,16 @@ def orbit_reach(scene: Scene, camera: Camera):
     r = 0.5 * float(np.linalg.norm(hi - lo)) or 1.0
     d = float(np.linalg.norm(np.asarray(camera.eye) - c))
     return tuple(c.tolist()), d, max(d - r, 0.02 * r)
+
+
+def needed_tolerance(scene: Scene, camera: Camera, size, tol_px: float, reach=None) -> float:
+    """World tolerance that is at most `tol_px` pixels anywhere on the scene in this view: the
+    pixel size at the nearest point of the bounding sphere (`orbit_reach`, passed in if known)."""
+    H = int(size[1])
+    if camera.is_ortho:
+        return float(tol_px * camera.ortho_height / H)
+    reach = reach or orbit_reach(scene, camera)
+    return float(tol_px * camera.pixel_size_at(reach[2], H))
 
 
 @dataclass
@@ -251,14 +249,15 @@ class TessellationCache:
             except ResourceError as e:
                 self._failed_tol, self.error = self._future_tol, str(e)
             self._future = None
-        need = needed_tolerance(self.scene, camera, size, self.tol_px)
+        reach = orbit_reach(self.scene, camera)
+        need = needed_tolerance(self.scene, camera, size, self.tol_px, reach)
         if self.entry is None:
-            self._take(self._make(need, orbit_reach(self.scene, camera)))  # the first frame has nothing else to show
+            self._take(self._make(need, reach))  # the first frame has nothing else to show
             return True
         ratio = self.tol_world / need
         failed = self._failed_tol is not None and max(self._failed_tol / need, need / self._failed_tol) < self.factor
         if self._future is None and not failed and not (1 / self.factor < ratio < self.factor):
-            self._future, self._future_tol = self._pool.submit(self._make, need, orbit_reach(self.scene, camera)), need
+            self._future, self._future_tol = self._pool.submit(self._make, need, reach), need
             if block:
                 return self.update(camera, size, block=True) or changed
         return changed
