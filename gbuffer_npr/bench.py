@@ -114,7 +114,7 @@ def plan_for(quick: bool = False, smoke: bool = False) -> Plan:
                 ref_level=7, sizes=(256, 512, 1024, 2048, 4096), levels=(1, 2, 3, 4, 5, 6),
                 mesh_tols=(2.0, 1.0, 0.5, 0.25, 0.1), peer_tol=0.1, repeats=7, budget_s=4.0,
                 blender_models=("torus", "teapot"), freestyle=True, nurbs_eval=True, big_grid=7,
-                big_levels=(1, 2, 3, 4), big_ref_level=6, big_tols=(0.05,))
+                big_levels=(1, 2, 3, 4), big_ref_level=6, big_tols=(0.035,))
 
 
 # ---------------------------------------------------------------------------- timing
@@ -207,7 +207,7 @@ def _moved(surface, scale: float, centre, offset):
 
 def many_parts_scene(n: int = 5):
     """An n x n grid of teapots, teacups, teaspoons and tori, one part each (at n = 7 and 1024 x
-    1024: 586k triangles at 0.1 px, 1.2M at 0.05 px, the full plan's `big_tols`).  Each object is scaled to a unit
+    1024: 407k triangles at 0.1 px, 1.14M at 0.035 px, the full plan's `big_tols`).  Each object is scaled to a unit
     box; the scene is JSON-equivalent (`scene_json`)."""
     from .loaders import load_default_scene
     from .scene import Material, Part, Scene

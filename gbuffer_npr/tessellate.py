@@ -1,13 +1,16 @@
 """View-dependent tessellation: as fine as the view needs, exact normals, no cracks.
 
 Each surface gets a tensor grid, uniform inside each knot span, with a number of segments per
-span chosen from the bound on the error of linear interpolation over the two triangles of a cell
-h_u x h_v:  e <= (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6,  M the maxima of |S_uu|, |S_uv|,
-|S_vv| over the span (estimated from a sample of second derivatives, times a safety factor;
-tests measure the real error against dense sampling).  The tolerance is in world units, or in
-pixels given a camera and an image size (converted at the span's nearest depth).  Surfaces that
-share a boundary get the same segments along it and the same boundary vertices (welded), so
-their triangles meet without cracks.
+span from the error of linear interpolation over the two triangles of a cell h_u x h_v.  Over a
+triangle with vertices V_i, the point p = sum l_i V_i errs by (1/2) sum l_i (V_i - p)^T D2 (V_i - p)
+(D2 the second derivatives, Taylor at p), which for the right triangles of a cell is at most
+e = (h_u^2 |S_uu| + 2 h_u h_v |S_uv| + h_v^2 |S_vv|) / 8  (sum l_i d_u^2 <= h_u^2 / 4, and so on).
+The density holds e <= tol at every sample of second derivatives in the span (5 x 5, span ends
+included), so cells are sized by the curvature where they lie, not by the span's maxima of
+each term taken at different places; tests measure the real error against dense sampling.  The
+tolerance is in world units, or in pixels given a camera and an image size (converted at the
+span's nearest depth).  Surfaces that share a boundary get the same segments along it and the
+same boundary vertices (welded), so their triangles meet without cracks.
 """
 from __future__ import annotations
 
@@ -20,12 +23,11 @@ from .camera import Camera
 from .errors import ResourceError
 from .scene import Scene
 
-# factor on the sampled second-derivative maxima.  The samples include the span ends, where the
-# norm of a bicubic's S_uu (linear in u) and S_vv peak, and the bound itself is loose (measured
-# error <= 0.41 of the tolerance on the Newell set, torus and sphere at 1.0; <= 0.28 at 1.5, which
-# cost 1.5x the triangles: tests/test_tessellate.py measures it against dense sampling)
+# factor on the sampled second-derivative norms.  The samples include the span ends, where the
+# norm of a bicubic's S_uu (linear in u) and S_vv peak; measured error at most 0.83 of the tolerance
+# on the Newell set, torus and sphere (tests/test_tessellate.py measures it against dense sampling)
 SAFETY = 1.0
-SAMPLES = 5  # samples per span and direction for the bound
+SAMPLES = 5  # samples per span and direction for the density
 MAX_SEGMENTS_PER_SPAN = 1024
 BYTES_PER_VERTEX = 256  # float64 points, normals, derivatives and temporaries while tessellating
 
@@ -87,8 +89,9 @@ def _span_samples(knots, degree, n_ctrl, k=SAMPLES):
 
 
 def _density_samples(surface, k=SAMPLES):
-    """View-independent part of the density bound, cached on the surface: spans, sample points
-    (mu, k, mv, k, 3) and the sampled maxima of |S_uu|, |S_uv|, |S_vv| per span pair (x SAFETY)."""
+    """View-independent part of the density, cached on the surface: spans, sample points
+    (mu, k, mv, k, 3) and the norms of S_uu, S_uv, S_vv at the k x k samples of every span pair,
+    (mu, mv, k * k) each (x SAFETY)."""
     cache = getattr(surface, "_density_cache", None)
     if cache is not None and cache[0] == k:
         return cache[1]
@@ -98,30 +101,26 @@ def _density_samples(surface, k=SAMPLES):
     D = surface.derivatives_grid(su.ravel(), sv.ravel(), 2)
     mu, mv = len(au), len(av)
 
-    def span_max(x):  # (mu*k, mv*k, 3) -> (mu, mv) max norm per span pair
-        m = np.linalg.norm(x, axis=-1).reshape(mu, k, mv, k)
-        return m.max(axis=(1, 3)) * SAFETY
+    def per_sample(x):  # (mu*k, mv*k, 3) -> (mu, mv, k*k)
+        m = np.linalg.norm(x, axis=-1).reshape(mu, k, mv, k).transpose(0, 2, 1, 3)
+        return m.reshape(mu, mv, k * k) * SAFETY
 
-    out = (au, bu, av, bv, D[0, 0].reshape(mu, k, mv, k, 3), span_max(D[2, 0]), span_max(D[1, 1]), span_max(D[0, 2]))
+    out = (au, bu, av, bv, D[0, 0].reshape(mu, k, mv, k, 3), per_sample(D[2, 0]), per_sample(D[1, 1]),
+           per_sample(D[0, 2]))
     surface._density_cache = (k, out)
     return out
 
 
 def segment_counts(surface, tol_fn, k=SAMPLES):
-    """Segments per knot span in u and v so that the chordal error bound stays under tolerance.
+    """Segments per knot span in u and v so that the chordal error stays under tolerance.
 
     tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
     """
-    au, bu, av, bv, P, Muu, Muv, Mvv = _density_samples(surface, k)
+    au, bu, av, bv, P, A, C, B = _density_samples(surface, k)
     tol = tol_fn(P).min(axis=(1, 3))  # (mu, mv)
     Lu = (bu - au)[:, None]
     Lv = (bv - av)[None, :]
-    # Linear interpolation over a triangle of the cell errs by at most max_e (e^T D2 e) / 6 over its
-    # edges e, the diagonal (h_u, h_v) being the worst: E = (h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv) / 6.
-    # Largest cells with E <= tol: equal pure terms, h_u = a / sqrt(M_uu), h_v = a / sqrt(M_vv),
-    # a^2 = 6 tol / (2 + 2 rho), rho = M_uv / sqrt(M_uu M_vv); a direction with M = 0 takes the
-    # whole span and the other solves the quadratic.  Clamping to the span only lowers E.
-    hu, hv = _cell_sizes(Muu, Muv, Mvv, tol, np.broadcast_to(Lu, tol.shape), np.broadcast_to(Lv, tol.shape))
+    hu, hv = _cell_sizes(A, C, B, tol, np.broadcast_to(Lu, tol.shape), np.broadcast_to(Lv, tol.shape))
     with np.errstate(divide="ignore", invalid="ignore"):
         cu = np.ceil(Lu / hu - 1e-9)
         cv = np.ceil(Lv / hv - 1e-9)
@@ -132,37 +131,45 @@ def segment_counts(surface, tol_fn, k=SAMPLES):
     return (au, bu, nu_seg), (av, bv, nv_seg)
 
 
-def _cell_sizes(Muu, Muv, Mvv, tol, Lu, Lv):
-    """Cell sides (h_u, h_v) with E = h_u^2 M_uu + 2 h_u h_v M_uv + h_v^2 M_vv <= 6 tol, per span pair.
+# cell aspects h_u / h_v tried, times the span's aspect (a quarter octave apart over 2^-8..2^8)
+RATIOS = 2.0 ** np.arange(-8, 8.01, 0.5)
 
-    Fewest cells = largest h_u h_v on E = 6 tol: with h_u = r h_v that is r / (M_uu r^2 + 2 M_uv r + M_vv),
-    largest at r^2 = M_vv / M_uu (equal pure terms), whatever M_uv.  A side longer than its knot span is
-    cut to the span and the other side re-solved from the quadratic E = 6 tol (a straight, twisted
-    direction - M ~ 0, M_uv > 0 - ends up there).
+
+def _cell_sizes(A, C, B, tol, Lu, Lv):
+    """Cell sides (h_u, h_v) per span pair: the fewest cells with, at every sample x of the span,
+    e(x) = (h_u^2 |S_uu(x)| + 2 h_u h_v |S_uv(x)| + h_v^2 |S_vv(x)|) / 8 <= tol.
+
+    A, C, B: (mu, mv, n) the sampled norms.  The aspect h_u / h_v is searched over RATIOS (all at
+    once, on a leading axis); a side longer than its span is cut to it and the other side
+    re-solved from the samples' quadratics (a straight direction, all its norms 0, takes the whole
+    span).  e grows with either side, so the finer grid that the counts round up to (and the
+    maximum over the other direction's spans) keeps it under tol.
     """
-    B = 6.0 * tol
+    r = RATIOS[:, None, None] * (Lu / Lv)[None]  # (R, mu, mv): h_u = r h_v
+    Bt = (8.0 * tol)[None, ..., None]  # (1, mu, mv, 1)
+    A, C, B = A[None], C[None], B[None]
+    Lu, Lv = np.broadcast_to(Lu, r.shape), np.broadcast_to(Lv, r.shape)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        both = (Muu > 0) & (Mvv > 0)
-        mu = np.where(both, Muu, 1.0)
-        mv = np.where(both, Mvv, 1.0)
-        a2 = B / (2.0 + 2.0 * Muv / np.sqrt(mu * mv))
-        # unconstrained optimum; a straight direction (M = 0) is unbounded (inf), the other one is
-        # then found from the quadratic once the straight one is cut to its span (nan: to solve)
-        hu = np.where(both, np.sqrt(a2 / mu), np.where(Muu > 0, np.nan, np.inf))
-        hv = np.where(both, np.sqrt(a2 / mv), np.where(Mvv > 0, np.nan, np.inf))
+        def root(M, c, d):  # largest h >= 0 with M h^2 + 2 c h + d <= Bt at every sample
+            room = np.maximum(Bt - d, 0.0)
+            disc = np.sqrt(c * c + M * room)
+            h = np.where(M > 0, (disc - c) / np.where(M > 0, M, 1.0), np.where(c > 0, room / (2 * c), np.inf))
+            return h.min(axis=-1)
 
-        def solve(M, c, d):  # M h^2 + 2 c h + d = B for h > 0 (c = M_uv times the other side)
-            disc = np.sqrt(c * c + M * (B - d))
-            h = np.where(M > 0, (disc - c) / np.where(M > 0, M, 1.0), np.where(c > 0, (B - d) / (2 * c), np.inf))
-            return np.where(h > 0, h, np.inf)
-
-        cv = ~(hv <= Lv)  # too long or unbounded: the span, and u re-solved
-        hv = np.where(cv, Lv, hv)
-        hu = np.where(cv | np.isnan(hu), solve(Muu, Muv * hv, Mvv * hv * hv), hu)
-        cu = ~(hu <= Lu)
-        hu = np.where(cu, Lu, hu)
-        hv = np.where(cu, np.minimum(Lv, solve(Mvv, Muv * hu, Muu * hu * hu)), hv)
-    return np.minimum(hu, Lu), np.minimum(hv, Lv)
+        rs = r[..., None]
+        q = (rs * rs * A + 2 * rs * C + B).max(axis=-1)
+        hv = np.sqrt(8.0 * tol[None] / q)
+        hu = r * hv
+        cut = ~(hu <= Lu)  # too long, or unbounded (nan: a straight direction)
+        hu = np.where(cut, Lu, hu)
+        hv = np.where(cut, root(B, C * hu[..., None], A * (hu * hu)[..., None]), hv)
+        cut = ~(hv <= Lv)
+        hv = np.where(cut, Lv, hv)
+        hu = np.where(cut, np.minimum(Lu, root(A, C * hv[..., None], B * (hv * hv)[..., None])), hu)
+        hu, hv = np.minimum(hu, Lu), np.minimum(hv, Lv)
+        cells = np.nan_to_num(np.ceil(Lu / hu - 1e-9) * np.ceil(Lv / hv - 1e-9), nan=np.inf)
+    best = np.argmin(cells, axis=0)[None]
+    return np.take_along_axis(hu, best, 0)[0], np.take_along_axis(hv, best, 0)[0]
 
 
 def _params(a, b, counts):
@@ -318,6 +325,96 @@ class _UnionFind:
 
 
 # ---------------------------------------------------------------------------- main entry
+def _check_budget(counts, budget) -> None:
+    n_vert = sum(int((c[0][2].sum() + 1) * (c[1][2].sum() + 1)) for c in counts if c is not None)
+    if n_vert * BYTES_PER_VERTEX > budget:
+        raise ResourceError(f"tessellation would need about {n_vert * BYTES_PER_VERTEX / 1e9:.2f} GB "
+                            f"({n_vert} vertices) , above the memory budget of {budget / 1e9:.2f} GB "
+                            "(raise the tolerance or GBUFFER_NPR_MEMORY_BUDGET)")
+
+
+def _unify_shared(counts, sharing, keep) -> None:
+    """Surfaces sharing a boundary get the same segments per span along it (in place: the
+    maximum over every direction joined to it through shared boundaries)."""
+    n = len(counts)
+    uf = _UnionFind(2 * n)  # node 2i: u direction of surface i, 2i+1: v direction
+    for a, ea, b, eb, _ in sharing:
+        da, db = EDGE_DIR[ea], EDGE_DIR[eb]
+        if not (keep[a] and keep[b]):
+            continue
+        ca = counts[a][0 if da == "u" else 1][2]
+        cb = counts[b][0 if db == "u" else 1][2]
+        if len(ca) == len(cb):
+            uf.union(2 * a + (da == "v"), 2 * b + (db == "v"))
+    classes: dict = {}
+    for i in range(n):
+        if not keep[i]:
+            continue
+        for d in (0, 1):
+            classes.setdefault(uf.find(2 * i + d), []).append((i, d))
+    for members in classes.values():
+        if len(members) < 2:
+            continue
+        k = max(len(counts[i][d][2]) for i, d in members)
+        if any(len(counts[i][d][2]) != k for i, d in members):
+            continue
+        # spans may run in opposite directions: symmetrise so reversal does not matter
+        m = np.max([counts[i][d][2] for i, d in members], axis=0)
+        m = np.maximum(m, m[::-1])
+        for i, d in members:
+            a_, b_, _ = counts[i][d]
+            counts[i] = (counts[i][0], (a_, b_, m)) if d == 1 else ((a_, b_, m), counts[i][1])
+
+
+# the measured check: a span pair whose grid errs above CHECK_LIMIT x tol at the midpoints of its
+# cells' edges and diagonals (where linear interpolation errs most: module notes) gets its counts
+# scaled to aim at CHECK_TARGET x tol, for at most CHECK_ROUNDS rounds
+CHECK_LIMIT = 0.9
+CHECK_TARGET = 0.7
+CHECK_ROUNDS = 4
+
+
+def _refine_where_over(surfaces, counts, tol_fn) -> bool:
+    """Measure every surface's grid error at its cells' midpoints and refine the spans where it is
+    over CHECK_LIMIT of the tolerance (in place); True if any count changed."""
+    def doubled(t):  # the grid's parameters and their midpoints, interleaved
+        t2 = np.empty(2 * len(t) - 1)
+        t2[::2], t2[1::2] = t, 0.5 * (t[:-1] + t[1:])
+        return t2
+
+    params = {i: (doubled(_params(*c[0])), doubled(_params(*c[1]))) for i, c in enumerate(counts) if c is not None}
+    bases = _batched_bases(surfaces, params, order=0)
+    changed = False
+    for i, (us2, vs2) in params.items():
+        (au, bu, nu_seg), (av, bv, nv_seg) = counts[i]
+        A = surfaces[i]._homog_grid(us2, vs2, 0, *bases[i])[0, 0]
+        X = np.moveaxis(A[:3] / A[3], 0, -1)  # (2 cu + 1, 2 cv + 1, 3)
+        V = X[::2, ::2]
+        tol = tol_fn(X)
+
+        def ratio(sl, lin):
+            d = X[sl] - lin
+            return np.sqrt(np.einsum("...k,...k->...", d, d)) / tol[sl]
+
+        eu = ratio(np.s_[1::2, ::2], 0.5 * (V[:-1] + V[1:]))  # (cu, cv + 1): midpoints of u edges
+        ev = ratio(np.s_[::2, 1::2], 0.5 * (V[:, :-1] + V[:, 1:]))  # (cu + 1, cv)
+        ec = ratio(np.s_[1::2, 1::2], 0.5 * (V[:-1, :-1] + V[1:, 1:]))  # (cu, cv): the diagonal a-c
+        cell = np.maximum.reduce([ec, eu[:, :-1], eu[:, 1:], ev[:-1], ev[1:]])
+        span = np.maximum.reduceat(np.maximum.reduceat(cell, np.r_[0, np.cumsum(nu_seg)[:-1]], axis=0),
+                                   np.r_[0, np.cumsum(nv_seg)[:-1]], axis=1)
+        over = span > CHECK_LIMIT
+        if not over.any():
+            continue
+        f = np.where(over, np.sqrt(span / CHECK_TARGET), 1.0)
+        nu_new = np.maximum(np.minimum(np.ceil(nu_seg * f.max(axis=1)), MAX_SEGMENTS_PER_SPAN).astype(int), nu_seg)
+        nv_new = np.maximum(np.minimum(np.ceil(nv_seg * f.max(axis=0)), MAX_SEGMENTS_PER_SPAN).astype(int), nv_seg)
+        if np.array_equal(nu_new, nu_seg) and np.array_equal(nv_new, nv_seg):
+            continue
+        counts[i] = ((au, bu, nu_new), (av, bv, nv_new))
+        changed = True
+    return changed
+
+
 def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), tol_px: float = 0.5,
                tol_world: float | None = None, cull: bool = True, max_bytes: int | None = None,
                sharing=None) -> Mesh:
@@ -373,48 +470,21 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
         for i, s in enumerate(surfaces):
             keep[i] = keep[i] and _in_frustum(*s.bounds(), cam, size)
     counts = [segment_counts(s, tol_fn) if keep[i] else None for i, s in enumerate(surfaces)]
-
-    # surfaces sharing a boundary: same segments per span along it
     if sharing is None:  # view-independent: cached on the scene
         cached = getattr(scene, "_shared_edges_cache", None)
         if cached is None or cached[0] != len(surfaces):
             cached = (len(surfaces), shared_edges(surfaces))
             scene._shared_edges_cache = cached
         sharing = cached[1]
-    uf = _UnionFind(2 * len(surfaces))  # node 2i: u direction of surface i, 2i+1: v direction
-    for a, ea, b, eb, _ in sharing:
-        da, db = EDGE_DIR[ea], EDGE_DIR[eb]
-        if not (keep[a] and keep[b]):
-            continue
-        ca = counts[a][0 if da == "u" else 1][2]
-        cb = counts[b][0 if db == "u" else 1][2]
-        if len(ca) == len(cb):
-            uf.union(2 * a + (da == "v"), 2 * b + (db == "v"))
-    classes: dict = {}
-    for i in range(len(surfaces)):
-        if not keep[i]:
-            continue
-        for d in (0, 1):
-            classes.setdefault(uf.find(2 * i + d), []).append((i, d))
-    for members in classes.values():
-        if len(members) < 2:
-            continue
-        n = max(len(counts[i][d][2]) for i, d in members)
-        if any(len(counts[i][d][2]) != n for i, d in members):
-            continue
-        # spans may run in opposite directions: symmetrise so reversal does not matter
-        m = np.max([counts[i][d][2] for i, d in members], axis=0)
-        m = np.maximum(m, m[::-1])
-        for i, d in members:
-            a_, b_, _ = counts[i][d]
-            counts[i] = (counts[i][0], (a_, b_, m)) if d == 1 else ((a_, b_, m), counts[i][1])
-
-    n_vert = sum(int((c[0][2].sum() + 1) * (c[1][2].sum() + 1)) for c in counts if c is not None)
+    _unify_shared(counts, sharing, keep)
+    # the density is an estimate from samples: measure the grid's error and refine where it is over
     budget = memory_budget() if max_bytes is None else max_bytes
-    if n_vert * BYTES_PER_VERTEX > budget:
-        raise ResourceError(f"tessellation would need about {n_vert * BYTES_PER_VERTEX / 1e9:.2f} GB "
-                            f"({n_vert} vertices) , above the memory budget of {budget / 1e9:.2f} GB "
-                            "(raise the tolerance or GBUFFER_NPR_MEMORY_BUDGET)")
+    for _ in range(CHECK_ROUNDS):
+        _check_budget(counts, budget)
+        if not _refine_where_over(surfaces, counts, tol_fn):
+            break
+        _unify_shared(counts, sharing, keep)
+    _check_budget(counts, budget)
 
     params = {i: (_params(*c[0]), _params(*c[1])) for i, c in enumerate(counts) if c is not None}
     bases = _batched_bases(surfaces, params)
@@ -461,10 +531,10 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     return mesh
 
 
-def _batched_bases(surfaces, params):
-    """Basis matrices (value and first derivative) for every surface's grid parameters, computed
-    in one vectorised call per distinct (knot vector, degree): models of many Bezier patches
-    share one knot vector, so this replaces hundreds of small calls by a few large ones."""
+def _batched_bases(surfaces, params, order=1):
+    """Basis matrices (values and derivatives up to `order`) for every surface's grid parameters,
+    computed in one vectorised call per distinct (knot vector, degree): models of many Bezier
+    patches share one knot vector, so this replaces hundreds of small calls by a few large ones."""
     from .nurbs.basis import basis_matrix
 
     groups: dict = {}
@@ -478,7 +548,7 @@ def _batched_bases(surfaces, params):
     out = {i: [None, None] for i in params}
     for (_, deg, n), items in groups.items():
         allt = np.concatenate([t for _, _, t, _ in items])
-        B = basis_matrix(items[0][3], deg, n, allt, 1)
+        B = basis_matrix(items[0][3], deg, n, allt, order)
         start = 0
         for i, d, t, _ in items:
             out[i][d] = B[:, start : start + len(t)]

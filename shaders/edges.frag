@@ -111,7 +111,9 @@ void main() {
 #if SHADE
     o_color = vec4(shade(x, c.id), 1.0);
 #endif
-    imageStore(u_edges_img, x, uvec4(bits));
+    // the mask is cleared to 0 and only marked pixels store (a store costs per storing pixel on
+    // llvmpipe: 3 ms at 1024^2 when every foreground pixel stored its 0)
+    if (bits != 0u) imageStore(u_edges_img, x, uvec4(bits));
     // a background neighbour has no fragment of its own: its (sub-pixel contour) bit from here
     uint spill = 0u;
     if (!h1.fg && r.y != 0u) imageStore(u_edges_img, x + H, uvec4(r.y));

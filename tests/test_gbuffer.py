@@ -30,12 +30,14 @@ def rim_band(fg, px=2):
 def test_sphere_depth_normals_ids_against_analytic(gl_ctx, cam):
     size = (200, 160)
     sc = scene_of({"ball": [sphere()]})
-    gb = render_gbuffer(sc, cam, size, tol_px=0.01, ctx=gl_ctx)
+    # the depth error of a mesh is its chordal error over cos(incidence): 1e-4 at this size needs a
+    # finer mesh than 0.01 px once the tessellation errs close to its tolerance (1.3e-4 measured)
+    gb = render_gbuffer(sc, cam, size, tol_px=0.005, ctx=gl_ctx)
     truth = A.ray_depth(gb.camera, size, lambda o, d: A.ray_sphere(o, d, (0, 0, 0), 1.0))
     hit = np.isfinite(truth)
     fg = gb.id > 0
     band = rim_band(hit)
-    # ids exact away from the outline (the outline itself is a polygon of the 0.01 px tolerance)
+    # ids exact away from the outline (the outline itself is a polygon of the 0.005 px tolerance)
     assert np.array_equal(fg[~band], hit[~band])
     assert np.mean(fg != hit) < 0.01
     inside = hit & fg & ~band

@@ -48,6 +48,35 @@ def test_world_tolerance_is_never_exceeded(path, tol):
     assert err.max() >= 0.1 * tol * diag  # not absurdly fine either (the density follows the bound)
 
 
+def test_random_rational_surfaces_stay_under_tolerance():
+    """Random surfaces of degrees 1-5, random interior knots (short spans next to long ones),
+    weights 0.3-3 on every other one.  Of 60 drawn here, at 3e-3 of the diagonal the sampled
+    density alone erred 1.65x (surface 21, degrees 3 x 1) and 1.02x (53, degrees 1 x 5): those two
+    are measured (the others pass either way and cost minutes of dense sampling)."""
+    from gbuffer_npr import NurbsSurface
+    from gbuffer_npr.scene import Part, Scene
+    from gbuffer_npr.tessellate import CHECK_TARGET
+
+    rng = np.random.default_rng(1)
+    drawn = []
+    for t in range(60):
+        pu, pv = (int(x) for x in rng.integers(1, 6, 2))
+        nu, nv = pu + 1 + int(rng.integers(0, 5)), pv + 1 + int(rng.integers(0, 5))
+
+        def knots(p, n):
+            return np.concatenate([np.zeros(p + 1), np.sort(rng.random(n - p - 1)), np.ones(p + 1)])
+
+        w = rng.uniform(0.3, 3.0, (nu, nv)) if t % 2 else None
+        ku, kv = knots(pu, nu), knots(pv, nv)
+        drawn.append(NurbsSurface(pu, pv, ku, kv, rng.normal(size=(nu, nv, 3)), w))
+    for t in (21, 53):
+        scene = Scene(parts=[Part(name="p", surfaces=[drawn[t]])])
+        diag = float(np.linalg.norm(np.subtract(*scene.bounds()[::-1])))
+        tol = 3e-3 * diag
+        err = measured_error(scene, tessellate(scene, tol_world=tol), samples=7).max()
+        assert 0.5 * CHECK_TARGET * tol <= err <= tol, (t, err / tol)
+
+
 def test_pixel_tolerance_follows_the_view():
     scene = load_scene(os.path.join(DATA, "newell_teapot_schneider1990.txt"))
     size = (1024, 1024)

@@ -303,12 +303,26 @@ def scale_and_offset(ctx):
             o = np.array([off, -0.7 * off, 0.3 * off])
             gb, em = _render(_transformed_scene(scale, o), cam_for(scale, o), ctx)
             iou = min(iou, _iou(em.lines, ref_em.lines))
-            both = fg_ref & (gb.id > 0) & (gb.surface == ref_gb.surface)
+            # depth compared off the outline: at a pixel next to the background the ray grazes the
+            # surface, where depth moves by (position error) / (n . v) and a sub-ulp shift can hand
+            # the pixel to the far sheet's sliver (1.1e-5 seen there, 3e-7 at the 99th percentile)
+            both = _interior(fg_ref & (gb.id > 0) & (gb.surface == ref_gb.surface))
             rel = np.abs(gb.depth[both] / scale - ref_gb.depth[both]) / ref_gb.depth[both]
             dep = max(dep, float(rel.max()))
         worst_iou[proj], worst_depth[proj] = iou, dep
     return [Result(name, f"1 - line IoU ({p})", 1 - worst_iou[p], 0.02) for p in worst_iou] + \
            [Result(name, f"depth relative error ({p})", worst_depth[p], 1e-5) for p in worst_depth]
+
+
+def _interior(mask):
+    """mask without its pixels that have a 4-neighbour outside it (the outline ring)."""
+    m = mask.copy()
+    m[1:] &= mask[:-1]
+    m[:-1] &= mask[1:]
+    m[:, 1:] &= mask[:, :-1]
+    m[:, :-1] &= mask[:, 1:]
+    m[0], m[-1], m[:, 0], m[:, -1] = False, False, False, False
+    return m
 
 
 def _ray_plane_depth(cam, size, z0):
