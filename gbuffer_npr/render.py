@@ -19,6 +19,7 @@ from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
 
 TILE = 8  # block size of the line pass: it draws only the blocks that a line touches
 TILE_REACH = 3  # the line radius the edge pass lists tiles for when not told (widths up to 7 px)
+EDGES_UNIT = 6  # image unit of the edge bits in the line passes (lines.frag, line_tiles.frag)
 BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
 
@@ -143,12 +144,11 @@ class Renderer:
         return self.gpass.read()
 
     def _bind_gbuffer(self, prog) -> None:
+        """The G-buffer targets as read-only images on the units gbuffer_fetch.glsl names (2 geom,
+        3 part, 4 surface, 5 uv), and the view uniforms `prog` declares."""
         t = self.gpass.targets
-        units = {"u_geom": t.geom, "u_part": t.part, "u_surface": t.surface, "u_uv": t.uv}
-        for i, (name, tex) in enumerate(units.items()):
-            if name in prog:
-                tex.use(i)
-                prog[name].value = i
+        for unit, tex in ((2, t.geom), (3, t.part), (4, t.surface), (5, t.uv)):
+            tex.bind_to_image(unit, read=True, write=False)
         W, H = self.size
         cam = self.camera
         for name, val in (("u_size", (W, H)), ("u_ortho", bool(cam.is_ortho)), ("u_focal", float(cam.focal_px(H)))):
@@ -375,8 +375,7 @@ class Renderer:
         W, H = self.size
         prog = self._line_program(style.line_weights == "depth", radius)
         self._bind_gbuffer(prog)
-        self._edges_tex.use(5)
-        prog["u_edges"].value = 5
+        self._edges_tex.bind_to_image(EDGES_UNIT, read=True, write=False)
         vals = {"u_kind_width": tuple(widths.tolist()), "u_kind_white": tuple(white.tolist()),
                 "u_kind_reach": tuple((np.float32(0.5) * widths + np.float32(0.5)).astype(np.float32).tolist()),
                 "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
@@ -424,8 +423,7 @@ class Renderer:
             prog = self._tile_progs[radius] = load_program(ctx, "fullscreen.vert", "line_tiles.frag",
                                                            {"LINE_RADIUS": radius, "TILE": TILE})
         self._reset_tile_list()
-        self._edges_tex.use(5)
-        prog["u_edges"].value = 5
+        self._edges_tex.bind_to_image(EDGES_UNIT, read=True, write=False)
         prog["u_size"].value = tuple(self.size)
         self._tiles_fbo.use()
         ctx.viewport = (0, 0, ts[0], ts[1])

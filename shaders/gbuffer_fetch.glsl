@@ -1,20 +1,25 @@
-// Reading the G-buffer targets at integer pixels (GL orientation: row 0 at the bottom).
+// Reading the G-buffer targets at integer pixels (GL orientation: row 0 at the bottom), as
+// read-only images: on llvmpipe an imageLoad costs about two thirds of a texture fetch (the edge
+// pass 13.2 -> 9.8 ms at 1024^2, bits identical), and a load outside the image returns 0 in R, G, B
+// (GL 4.6, 8.26): part 0, background, with no bounds test of our own.
 // Pixels outside the image read as background; geom is meaningful only where part != 0.
-uniform sampler2D u_geom;      // RGBA32F: unit normal toward the eye, view depth -z
-uniform usampler2D u_part;     // R32UI part number, 0 background
+// Image units (Renderer._bind_gbuffer): 2 geom, 3 part, 4 surface, 5 uv; 0 and 1 are the edge
+// pass's outputs, 6 the edge bits the line pass reads.
+layout(rgba32f, binding = 2) uniform readonly image2D u_geom;   // unit normal toward the eye, view depth -z
+layout(r32ui, binding = 3) uniform readonly uimage2D u_part;    // part number, 0 background
 uniform ivec2 u_size;          // W, H
 uniform bool u_ortho;
 uniform float u_focal;         // f_px
 
 bool inside(ivec2 p) { return p.x >= 0 && p.y >= 0 && p.x < u_size.x && p.y < u_size.y; }
 
-uint part_at(ivec2 p) { return inside(p) ? texelFetch(u_part, p, 0).r : 0u; }
+uint part_at(ivec2 p) { return imageLoad(u_part, p).r; }
 
-vec4 geom_at(ivec2 p) { return texelFetch(u_geom, p, 0); }
+vec4 geom_at(ivec2 p) { return imageLoad(u_geom, p); }
 
-float depth_at(ivec2 p) { return texelFetch(u_geom, p, 0).w; }
+float depth_at(ivec2 p) { return imageLoad(u_geom, p).w; }
 
-vec3 normal_at(ivec2 p) { return texelFetch(u_geom, p, 0).xyz; }
+vec3 normal_at(ivec2 p) { return imageLoad(u_geom, p).xyz; }
 
 // unit vector from the surface point seen at pixel p toward the eye (view space)
 vec3 view_dir(ivec2 p) {

@@ -8,7 +8,7 @@
 #ifndef LINE_RADIUS
 #define LINE_RADIUS 2
 #endif
-uniform usampler2D u_edges;
+layout(r8ui, binding = 6) uniform readonly uimage2D u_edges;
 uniform ivec2 u_size;
 layout(location = 0) out uint o_any;
 
@@ -19,7 +19,7 @@ void main() {
     uint any_bits = 0u;
     for (int y = lo.y; y <= hi.y; ++y)
         for (int x = lo.x; x <= hi.x; ++x)
-            any_bits |= texelFetch(u_edges, ivec2(x, y), 0).r;
+            any_bits |= imageLoad(u_edges, ivec2(x, y)).r;
     o_any = any_bits != 0u ? 1u : 0u;
     if (any_bits != 0u) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
 }

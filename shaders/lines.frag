@@ -8,7 +8,7 @@
 #ifndef LINE_RADIUS
 #define LINE_RADIUS 1           // line search half-size (compiled in: the offsets' distances fold)
 #endif
-uniform usampler2D u_edges;     // R8UI bits: 1 contour, 2 crease, 4 part
+layout(r8ui, binding = 6) uniform readonly uimage2D u_edges;  // bits: 1 contour, 2 crease, 4 part
 uniform vec3 u_kind_width;      // full width in px of contour, crease, part lines (0: not drawn)
 uniform vec3 u_kind_white;      // 1 where that kind is drawn white
 uniform vec3 u_kind_reach;      // 0.5 * width + 0.5 (float32, as the shader would compute it)
@@ -30,10 +30,10 @@ void main() {
     for (int dx = -LINE_RADIUS; dx <= LINE_RADIUS; ++dx) {
         ivec2 d = ivec2(dx, dy);
         ivec2 q = p + d;
-        uint bits = inside(q) ? texelFetch(u_edges, q, 0).r : 0u;
+        uint bits = imageLoad(u_edges, q).r;   // 0 outside the image
         float dist = length(vec2(d));
 #if DEPTH_WEIGHT
-        float z = texelFetch(u_part, q, 0).r == 0u ? u_zrange.y : depth_at(q);
+        float z = part_at(q) == 0u ? u_zrange.y : depth_at(q);
         float t = clamp((z - u_zrange.x) / max(u_zrange.y - u_zrange.x, 1e-30), 0.0, 1.0);
         vec3 w = u_kind_width * mix(1.0, u_thin, t);   // lines under a pixel wide fade instead
         vec3 cov = clamp(0.5 * w + 0.5 - dist, 0.0, 1.0) * min(w, vec3(1.0));

@@ -6,8 +6,10 @@
 #endif
 #include "tone.glsl"
 
-uniform sampler2D u_uv;         // RG32F
-uniform usampler2D u_surface;   // R32UI
+#if HAS_METAL
+layout(r32ui, binding = 4) uniform readonly uimage2D u_surface;
+layout(rg32f, binding = 5) uniform readonly image2D u_uv;
+#endif
 uniform sampler2D u_materials;  // (n_parts + 1) x 1 RGBA32F: k_d, a = 1 for metal
 uniform sampler2D u_surfinfo;   // (n_surf + 1) x 1 RGBA32F: metal axis, lo, hi, white band
 
@@ -48,9 +50,9 @@ vec3 shade(ivec2 p, uint part) {
 #endif
 #if HAS_METAL
     if (mat.a > 0.5) {          // metal: stripes along the parametric axis of greater curvature
-        uint s = texelFetch(u_surface, p, 0).r;
+        uint s = imageLoad(u_surface, p).r;
         vec4 info = texelFetch(u_surfinfo, ivec2(int(s), 0), 0);
-        vec2 uv = texelFetch(u_uv, p, 0).rg;
+        vec2 uv = imageLoad(u_uv, p).rg;
         float t = (info.x < 0.5 ? uv.x : uv.y);
         t = (info.z > info.y) ? (t - info.y) / (info.z - info.y) : 0.5;
         float x = clamp(t * 20.0 - 0.5, 0.0, 19.0);
