@@ -138,14 +138,23 @@ class GBufferPass:
     def __init__(self, ctx):
         self.ctx = ctx
         self.raw = RawGL.load()
-        self.program = load_program(ctx, "gbuffer_packed.vert", "gbuffer_packed.frag", {"WITH_UV": 1})
-        self.program_lite = load_program(ctx, "gbuffer_packed.vert", "gbuffer_packed.frag", {"WITH_UV": 0})
+        self._programs: dict = {}  # (with_uv, ortho) -> program, compiled on first use
         self.with_uv = True  # whether the last draw wrote the surface and uv targets
         self._classic = None  # the five-target program, for a framebuffer given to draw()
         self.targets: GBufferTargets | None = None
         self._mesh_key = None
         self._buffers: MeshBuffers | None = None
         self.camera: Camera | None = None
+
+    def program(self, with_uv: bool, ortho: bool):
+        """The packed-target program, with or without the surface and uv targets, for one
+        projection (both compiled in: llvmpipe runs every side of a branch)."""
+        key = (bool(with_uv), bool(ortho))
+        prog = self._programs.get(key)
+        if prog is None:
+            prog = self._programs[key] = load_program(self.ctx, "gbuffer_packed.vert", "gbuffer_packed.frag",
+                                                      {"WITH_UV": int(key[0]), "ORTHO": int(key[1])})
+        return prog
 
     def ensure_targets(self, size) -> GBufferTargets:
         size = tuple(int(x) for x in size)
@@ -179,7 +188,7 @@ class GBufferPass:
         if framebuffer is None:
             t = self.ensure_targets(size)
             fbo, clear_fbo = (t.fbo, t.clear_fbo) if with_uv else (t.fbo_lite, t.clear_fbo)
-            prog = self.program if with_uv else self.program_lite
+            prog = self.program(with_uv, camera.is_ortho)
         else:
             if self._classic is None:
                 self._classic = load_program(ctx, "gbuffer.vert", "gbuffer.frag")
@@ -195,9 +204,11 @@ class GBufferPass:
             return
         bufs = self.upload(mesh, camera)
         prog["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
-        prog["u_ortho"].value = bool(camera.is_ortho)
+        if "u_ortho" in prog:
+            prog["u_ortho"].value = bool(camera.is_ortho)
         W, H = int(size[0]), int(size[1])
         for name, val in (("u_center", (0.5 * W, 0.5 * H)), ("u_focal", float(camera.focal_px(H))),
+                          ("u_inv_focal", 1.0 / float(camera.focal_px(H))),
                           ("u_ortho_depth", (float(camera.far), float(camera.far) - float(camera.near)))):
             if name in prog:
                 prog[name].value = val
@@ -300,8 +311,9 @@ def _gbufferpass_release(self):
     _release(self._buffers)
     _release(self.targets)
     _release(self._classic)
-    self.program.release()
-    self.program_lite.release()
+    for prog in self._programs.values():
+        prog.release()
+    self._programs = {}
     self._buffers = self.targets = None
 
 

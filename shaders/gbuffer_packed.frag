@@ -1,7 +1,7 @@
 #version 430
 // G-buffer targets, packed for the full-screen passes (Renderer's own targets):
 // 0: RGBA32F (unit normal turned toward the eye, linear view depth -z), so a neighbour's normal
-//    and depth are one texelFetch; 1: R32UI part; with WITH_UV 2: R32UI surface, 3: RG32F uv.
+//    and depth are one image load; 1: R32UI part; with WITH_UV 2: R32UI surface, 3: RG32F uv.
 // Only the part target (and the depth buffer) is cleared: every other target is read only where
 // part != 0, and llvmpipe clears 128-bit formats slowly (about 5 ms per megapixel).
 //
@@ -12,10 +12,12 @@
 #ifndef WITH_UV
 #define WITH_UV 1
 #endif
-uniform bool u_ortho;
+#ifndef ORTHO
+#define ORTHO 0             // compiled in: llvmpipe would run both projections' arithmetic
+#endif
 #include "orient.glsl"
 uniform vec2 u_center;      // W / 2, H / 2
-uniform float u_focal;      // f_px
+uniform float u_inv_focal;  // 1 / f_px
 uniform vec2 u_ortho_depth; // far, far - near
 
 in vec3 v_normal;
@@ -30,10 +32,16 @@ layout(location = 3) out vec2 o_uv;
 #endif
 
 void main() {
-    vec3 v = u_ortho ? vec3(0.0, 0.0, 1.0) : normalize(vec3((u_center - gl_FragCoord.xy) / u_focal, 1.0));
-    vec3 n = toward_eye(normalize(v_normal), v, gl_FrontFacing);
-    float depth = u_ortho ? u_ortho_depth.x - gl_FragCoord.z * u_ortho_depth.y : 1.0 / gl_FragCoord.w;
-    o_geom = vec4(n, depth);
+#if ORTHO
+    const vec3 v = vec3(0.0, 0.0, 1.0);
+    const float vv = 1.0;
+    float depth = u_ortho_depth.x - gl_FragCoord.z * u_ortho_depth.y;
+#else
+    vec3 v = vec3((u_center - gl_FragCoord.xy) * u_inv_focal, 1.0);  // toward the eye, unnormalised
+    float vv = dot(v, v);
+    float depth = 1.0 / gl_FragCoord.w;
+#endif
+    o_geom = vec4(toward_eye_u(v_normal * inversesqrt(dot(v_normal, v_normal)), v, vv, gl_FrontFacing), depth);
     o_part = v_part;
 #if WITH_UV
     o_surface = v_surface;

@@ -15,3 +15,12 @@ vec3 toward_eye(vec3 n, vec3 v, bool front_facing) {
     if (nv < 0.0) n = normalize(n - nv * v + 1e-6 * v);  // onto the tangent side: n . v >= 0
     return n;
 }
+
+// The same with the view vector unnormalised, |v|^2 = vv (the G-buffer pass: no normalisation on
+// the common path): n . v_hat < -c  <=>  n . v < 0 and (n . v)^2 > c^2 vv.
+vec3 toward_eye_u(vec3 n, vec3 v, float vv, bool front_facing) {
+    float nv = dot(n, v);
+    if (!front_facing && nv < 0.0 && nv * nv > (BACK_SIDE_COS * BACK_SIDE_COS) * vv) { n = -n; nv = -nv; }
+    if (nv < 0.0) n = normalize(n - (nv / vv) * v + (1e-6 * inversesqrt(vv)) * v);
+    return n;
+}
