@@ -12,5 +12,5 @@ out vec4 o_color;
 
 void main() {
     ivec2 p = ivec2(gl_FragCoord.xy);
-    o_color = vec4(shade(p, part_at(p)), 1.0);
+    o_color = vec4(shade(p, part_at(p), normal_at(p)), 1.0);
 }

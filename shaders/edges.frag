@@ -109,7 +109,7 @@ void main() {
     uvec2 u = pair_bits(v_2, v_1, c, v1, inside(x - V));    // (above, c)
     uint bits = r.x | l.y | d.x | u.y;
 #if SHADE
-    o_color = vec4(shade(x, c.id), 1.0);
+    o_color = vec4(shade(x, c.id, c.n), 1.0);
 #endif
     // the mask is cleared to 0 and only marked pixels store (a store costs per storing pixel on
     // llvmpipe: 3 ms at 1024^2 when every foreground pixel stored its 0)

@@ -27,13 +27,13 @@ uniform float u_bands[20];
 #define HIGHLIGHTS 1
 #endif
 
-vec3 shade(ivec2 p, uint part) {
+// n: the pixel's G-buffer normal (the caller has loaded it)
+vec3 shade(ivec2 p, uint part, vec3 n) {
     vec4 mat = texelFetch(u_materials, ivec2(int(part), 0), 0);
     vec3 kd = mat.rgb;
 #if MODE == 4
     return kd;
 #else
-    vec3 n = normal_at(p);
     float nl = dot(n, u_light);
 #if MODE == 0
     vec3 c = gooch_tone(nl, kd, u_gooch);
