@@ -148,7 +148,8 @@ class GBufferPass:
 
     def program(self, with_uv: bool, ortho: bool):
         """The packed-target program, with or without the surface and uv targets, for one
-        projection (both compiled in: llvmpipe runs every side of a branch)."""
+        projection (compiled in: a choice on a uniform becomes a select, and llvmpipe computes both
+        operands)."""
         key = (bool(with_uv), bool(ortho))
         prog = self._programs.get(key)
         if prog is None:

@@ -93,6 +93,7 @@ class Renderer:
         self._tiles_tex = None
         self._tiles_fbo = None
         self._tiles_radius = -1  # the line radius the tile flags cover
+        self._box_key, self._box = None, None  # the foreground passes' scissor box, per view
         self.scene: Scene | None = None
         self.entry: _MeshEntry | None = None
         self.camera: Camera | None = None
@@ -230,11 +231,49 @@ class Renderer:
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = func
+        if func == "<":  # the foreground lies inside the scene's screen box: no block outside it is rasterised
+            ctx.scissor = self._screen_box()
         try:
             self._quad(prog).render(moderngl.TRIANGLES, vertices=3)
         finally:
+            ctx.scissor = None
             ctx.depth_func = "<"
             ctx.disable(moderngl.DEPTH_TEST)
+
+    def _screen_box(self):
+        """(x, y, w, h), GL window pixels, holding every pixel the view's surfaces can cover, padded
+        by the edge stencil's reach (3 px); None (the whole image) when it cannot be bounded.
+
+        A NURBS surface (weights are positive) lies in the convex hull of its control points, and
+        the projection of a convex hull in front of the eye plane is the hull of the projected
+        points: their bounding box holds the mesh (its vertices are surface points).  A control
+        point at or behind the eye plane gives no bound."""
+        key = (id(self.scene), self.camera, self.size)
+        if self._box_key == key:
+            return self._box
+        self._box_key, self._box = key, None
+        surfaces = self.scene.surfaces if self.scene is not None else []
+        if not surfaces:
+            return None
+        cache = getattr(self.scene, "_hull_points_cache", None)
+        if cache is None or cache[0] != len(surfaces):
+            cache = (len(surfaces), np.concatenate([s.control_points.reshape(-1, 3) for s in surfaces]))
+            self.scene._hull_points_cache = cache
+        cam, (W, H) = self.camera, self.size
+        pv = cam.to_view(cache[1])
+        if not np.all(np.isfinite(pv)) or (not cam.is_ortho and not np.all(pv[:, 2] < 0.0)):
+            return None
+        xy = cam.project_view(pv, (W, H))  # row 0 at the top
+        pad = 3
+        x0 = max(int(np.floor(xy[:, 0].min())) - pad, 0)
+        x1 = min(int(np.ceil(xy[:, 0].max())) + pad, W)
+        y0 = max(int(np.floor(H - xy[:, 1].max())) - pad, 0)  # GL rows from the bottom
+        y1 = min(int(np.ceil(H - xy[:, 1].min())) + pad, H)
+        if x1 <= x0 or y1 <= y0:
+            self._box = (0, 0, 0, 0)
+        elif (x1 - x0) * (y1 - y0) < 0.9 * W * H:
+            self._box = (x0, y0, x1 - x0, y1 - y0)
+        return self._box
 
     def read_edge_bits(self) -> np.ndarray:
         W, H = self.size

@@ -2,8 +2,9 @@
 // One triangle covering the viewport (no vertex buffer: gl_VertexID).
 // FULLSCREEN_Z -1 puts it at window depth 0 (GL's default clip control), the depth of the
 // G-buffer's background under reversed-Z: a depth test against the G-buffer's depth buffer then
-// runs a pass on the foreground only ('<') or the background only ('=='), the one way to skip
-// whole blocks of pixels on llvmpipe, which runs both sides of every branch.
+// runs a pass on the foreground only ('<') or the background only ('=='), skipping
+// whole blocks of pixels on llvmpipe before any shading (a branch skips a block only when none
+// of its pixels takes it).
 #ifndef FULLSCREEN_Z
 #define FULLSCREEN_Z 0.0
 #endif

@@ -19,7 +19,8 @@ uniform float u_shininess;
 uniform float u_bands[20];
 
 // MODE (SHADING_MODES: 0 gooch, 1 two-light, 2 phong, 3 diffuse, 4 none) and HIGHLIGHTS are
-// compiled in: llvmpipe runs every side of a branch, so each program holds one tone model only
+// compiled in: llvmpipe computes both operands of a select and both sides of a branch whose
+// pixels disagree, so each program holds one tone model only
 #ifndef MODE
 #define MODE 0
 #endif

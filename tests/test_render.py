@@ -138,3 +138,35 @@ def test_composite_into_a_given_framebuffer_equals_the_offscreen_frame(gl_ctx):
     r.release()
     assert (ref.min(axis=-1) < 60).sum() > 100  # lines drawn
     assert np.array_equal(mine, ref)
+
+
+def test_foreground_box_holds_every_foreground_pixel(gl_ctx):
+    """The scissor box of the foreground passes (from the control points' hull) contains every
+    pixel of the part buffer, for a far view, a close view with control points behind the eye
+    (no box), and an orthographic one; frames with and without the box are identical."""
+    from gbuffer_npr import Camera
+
+    sc = load_default_scene()
+    size = (320, 240)
+    base = sc.resolved_camera(size)
+    t, e = np.asarray(base.target), np.asarray(base.eye)
+    cams = [base, Camera(eye=tuple(t + 0.15 * (e - t)), target=base.target, up=base.up, fov_y_deg=60),
+            Camera(eye=base.eye, target=base.target, up=base.up, projection="orthographic", ortho_height=4.0)]
+    boxes = []
+    for cam in cams:
+        r = Renderer(gl_ctx)
+        r.draw_frame(sc, cam, size)
+        boxed = r.read_image()
+        box = r._screen_box()
+        boxes.append(box)
+        part = r.read_gbuffer().id[::-1]  # GL rows from the bottom
+        ys, xs = np.nonzero(part)
+        if box is not None:
+            x, y, w, h = box
+            assert xs.min() >= x and xs.max() < x + w and ys.min() >= y and ys.max() < y + h
+        r._box_key, r._box = (id(sc), r.camera, r.size), None  # the whole image
+        r.draw_frame(sc, cam, size)
+        assert np.array_equal(r.read_image(), boxed)
+        r.release()
+    assert boxes[0] is not None and boxes[0][2] * boxes[0][3] < 0.8 * size[0] * size[1]
+    assert boxes[1] is None
