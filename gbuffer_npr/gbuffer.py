@@ -205,13 +205,13 @@ class GBufferPass:
             return
         bufs = self.upload(mesh, camera)
         prog["u_proj"].write(projection_matrix(camera, size).T.astype(np.float32).tobytes())
-        if "u_ortho" in prog:
+        if prog.get("u_ortho", None) is not None:
             prog["u_ortho"].value = bool(camera.is_ortho)
         W, H = int(size[0]), int(size[1])
         for name, val in (("u_center", (0.5 * W, 0.5 * H)), ("u_focal", float(camera.focal_px(H))),
                           ("u_inv_focal", 1.0 / float(camera.focal_px(H))),
                           ("u_ortho_depth", (float(camera.far), float(camera.far) - float(camera.near)))):
-            if name in prog:
+            if prog.get(name, None) is not None:
                 prog[name].value = val
         ctx.disable(moderngl.BLEND | moderngl.CULL_FACE)  # data targets; surfaces are double-sided
         ctx.enable(moderngl.DEPTH_TEST)

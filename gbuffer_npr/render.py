@@ -4,6 +4,7 @@ their GPU resources; the passes do not know where the frame goes.
 """
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -30,6 +31,11 @@ class _MeshEntry:
     size: tuple
     axes: dict
     zrange: tuple
+
+
+@functools.lru_cache(maxsize=8)
+def _bands_bytes(seed: int) -> bytes:
+    return metal_bands(seed).tobytes()
 
 
 def line_widths(style: Style, height: int) -> tuple[np.ndarray, np.ndarray]:
@@ -89,6 +95,7 @@ class Renderer:
         self._out_key = None
         self._out_clear_fbo = None
         self._tables = None
+        self._tables_key = None
         self._tile_progs: dict = {}
         self._tiles_tex = None
         self._tiles_fbo = None
@@ -153,7 +160,7 @@ class Renderer:
         W, H = self.size
         cam = self.camera
         for name, val in (("u_size", (W, H)), ("u_ortho", bool(cam.is_ortho)), ("u_focal", float(cam.focal_px(H)))):
-            if name in prog:
+            if prog.get(name, None) is not None:
                 prog[name].value = val
 
     def _quad(self, prog):
@@ -306,10 +313,15 @@ class Renderer:
         for i, p in enumerate(scene.parts):
             mats[i + 1, :3] = p.material.color
             mats[i + 1, 3] = 1.0 if p.material.type == "metal" else 0.0
+        metal = bool(mats[:, 3].any())
+        key = (id(scene), mats.tobytes())
+        if not metal and self._tables is not None and self._tables_key == key:
+            return  # view-independent without metal: the uploaded tables stand
+        self._tables_key = key
         n_surf = len(scene.surfaces)
         info = np.zeros((n_surf + 1, 4), np.float32)
         info[:, 2] = 1.0
-        if mats[:, 3].any():
+        if metal:
             white = metal_white_bands(e.mesh, e.axes, self.camera, light_view)
             for s, (a, lo, hi) in e.axes.items():
                 info[s] = (a, lo, hi, white[s] if s < len(white) else 0)
@@ -333,15 +345,15 @@ class Renderer:
 
     def _tone_uniforms(self, prog, style: Style, lv) -> None:
         for i, (name, tex) in enumerate((("u_materials", self._tables[0]), ("u_surfinfo", self._tables[1]))):
-            if name in prog:
+            if prog.get(name, None) is not None:
                 tex.use(5 + i)
                 prog[name].value = 5 + i
         for k, v in {"u_light": tuple(lv), "u_gooch": (style.gooch_b, style.gooch_y, style.gooch_alpha, style.gooch_beta),
                      "u_shininess": float(style.shininess)}.items():
-            if k in prog:
+            if prog.get(k, None) is not None:
                 prog[k].value = v
-        if "u_bands" in prog:
-            prog["u_bands"].write(metal_bands(style.metal_seed).tobytes())
+        if prog.get("u_bands", None) is not None:
+            prog["u_bands"].write(_bands_bytes(int(style.metal_seed)))
 
     def _clear_output(self, bg) -> None:
         self._ensure_output()
@@ -420,7 +432,7 @@ class Renderer:
                 "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
                 "u_thin": float(style.thin_ratio), "u_zrange": self._zrange()}
         for k, v in vals.items():
-            if k in prog:
+            if prog.get(k, None) is not None:
                 prog[k].value = v
         self._tile_list.bind_to_storage_buffer(0)
         self._out_clear_fbo.use()
