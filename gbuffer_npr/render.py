@@ -20,6 +20,7 @@ from .shading import SHADING_MODES, metal_axes, metal_bands, metal_white_bands
 
 TILE = 8  # block size of the line pass: it draws only the blocks that a line touches
 TILE_REACH = 3  # the line radius the edge pass lists tiles for when not told (widths up to 7 px)
+PASS0 = 2  # first edge pass number (tile flags: 0 cleared, 1 written by line_tiles.frag)
 EDGES_UNIT = 6  # image unit of the edge bits in the line passes (lines.frag, line_tiles.frag)
 BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
@@ -100,6 +101,10 @@ class Renderer:
         self._tiles_tex = None
         self._tiles_fbo = None
         self._tiles_radius = -1  # the line radius the tile flags cover
+        # the edge pass's number: the tile flags hold the pass that listed them and the edge bits
+        # carry the pass that marked them (bits | pass << 3), so neither needs a clear per frame
+        # (on llvmpipe each clear costs a frame 1.1-1.2 ms, the 64 KB tile flags as much as the bits)
+        self._pass_no = PASS0
         self._box_key, self._box = None, None  # the foreground passes' scissor box, per view
         self.scene: Scene | None = None
         self.entry: _MeshEntry | None = None
@@ -194,13 +199,14 @@ class Renderer:
             for o in (self._edges_fbo, self._edges_tex):
                 if o is not None:
                     o.release()
-            self._edges_tex = ctx.texture(self.size, 1, dtype="u1")
+            self._edges_tex = ctx.texture(self.size, 1, dtype="u4")
             self._edges_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._edges_fbo = ctx.framebuffer(color_attachments=[self._edges_tex])
+            self._edges_fbo.use()
+            self._edges_fbo.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only
         self._ensure_tiles()
-        for f in (self._tiles_fbo, self._edges_fbo):
-            f.use()
-            f.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only; background pixels stay 0
+        self._next_pass()
+        prog["u_pass"].value = self._pass_no
         self._reset_tile_list()
         self._edges_tex.bind_to_image(0, read=False, write=True)
         self._tiles_tex.bind_to_image(1, read=True, write=True)
@@ -215,6 +221,17 @@ class Renderer:
         self._foreground_pass(prog, fbo)
         ctx.memory_barrier()  # edge bits (texelFetch), the tile list (storage, indirect command) next
         self._tiles_radius = line_radius
+
+    def _next_pass(self) -> None:
+        """Number the edge pass about to run.  Tile flags and edge bits start cleared (0) and
+        line_tiles.frag writes flags 0 or 1, so numbers start at PASS0 = 2; at 2^29 (the bits keep
+        3 of 32) both are cleared and numbering starts over."""
+        self._pass_no += 1
+        if self._pass_no >= 2**29:
+            for f in (self._tiles_fbo, self._edges_fbo):
+                f.use()
+                f.clear(0.0, 0.0, 0.0, 0.0)
+            self._pass_no = PASS0
 
     def _cull_framebuffer(self):
         """A framebuffer of the G-buffer's depth buffer alone, depth writes off."""
@@ -284,8 +301,8 @@ class Renderer:
 
     def read_edge_bits(self) -> np.ndarray:
         W, H = self.size
-        a = np.frombuffer(self._edges_tex.read(), dtype=np.uint8).reshape(H, W)
-        return np.ascontiguousarray(a[::-1])
+        a = np.frombuffer(self._edges_tex.read(), dtype=np.uint32).reshape(H, W)[::-1]
+        return np.where((a >> 3) == self._pass_no, a & 7, 0).astype(np.uint8)  # bits of the last pass only
 
     def _composite_program(self, metal: bool, mode: int, highlights: bool):
         key = (metal, mode, highlights)
@@ -427,6 +444,7 @@ class Renderer:
         prog = self._line_program(style.line_weights == "depth", radius)
         self._bind_gbuffer(prog)
         self._edges_tex.bind_to_image(EDGES_UNIT, read=True, write=False)
+        prog["u_pass"].value = self._pass_no
         vals = {"u_kind_width": tuple(widths.tolist()), "u_kind_white": tuple(white.tolist()),
                 "u_kind_reach": tuple((np.float32(0.5) * widths + np.float32(0.5)).astype(np.float32).tolist()),
                 "u_kind_fade": tuple(np.minimum(widths, np.float32(1)).astype(np.float32).tolist()),
@@ -456,6 +474,8 @@ class Renderer:
             self._tiles_tex = self.ctx.texture(ts, 1, dtype="u4")
             self._tiles_tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._tiles_fbo = self.ctx.framebuffer(color_attachments=[self._tiles_tex])
+            self._tiles_fbo.use()
+            self._tiles_fbo.clear(0.0, 0.0, 0.0, 0.0)  # once: the flags then hold pass numbers
             self._tile_list = self.ctx.buffer(reserve=16 + 4 * ts[0] * ts[1])
         return ts
 
@@ -475,6 +495,7 @@ class Renderer:
                                                            {"LINE_RADIUS": radius, "TILE": TILE})
         self._reset_tile_list()
         self._edges_tex.bind_to_image(EDGES_UNIT, read=True, write=False)
+        prog["u_pass"].value = self._pass_no
         prog["u_size"].value = tuple(self.size)
         self._tiles_fbo.use()
         ctx.viewport = (0, 0, ts[0], ts[1])

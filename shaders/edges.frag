@@ -28,15 +28,18 @@ layout(early_fragment_tests) in;
 #ifndef TILE
 #define TILE 8
 #endif
-layout(r8ui, binding = 0) uniform writeonly uimage2D u_edges_img;
+layout(r32ui, binding = 0) uniform writeonly uimage2D u_edges_img;  // bits | pass << 3 (older passes read as 0)
 // the line pass's tiles: every TILE x TILE block within u_reach px of a marked pixel is listed
-// once (an atomic flag per tile, then an append to line_list.glsl's list); marked pixels are few
+// once (an atomic flag per tile set to this pass's number, then an append to line_list.glsl's
+// list: the flags need no clear); marked pixels are few
 layout(r32ui, binding = 1) uniform coherent uimage2D u_tiles_img;
 #include "line_list.glsl"
 uniform int u_reach;        // line search radius + 1 (a spilled bit lies one pixel away)
 
+uniform uint u_pass;         // this pass's number (Renderer._next_pass): tile flags and edge bits carry it
+
 void list_tile(ivec2 t) {
-    if (imageAtomicExchange(u_tiles_img, t, 1u) == 0u) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
+    if (imageAtomicExchange(u_tiles_img, t, u_pass) != u_pass) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
 }
 
 struct Px { bool fg; float w; float z; float g2; vec3 n; uint id; };
@@ -113,13 +116,13 @@ void main() {
 #endif
     // the mask is cleared to 0 and only marked pixels store (a store costs per storing pixel on
     // llvmpipe: 3 ms at 1024^2 when every foreground pixel stored its 0)
-    if (bits != 0u) imageStore(u_edges_img, x, uvec4(bits));
+    if (bits != 0u) imageStore(u_edges_img, x, uvec4(bits | (u_pass << 3)));
     // a background neighbour has no fragment of its own: its (sub-pixel contour) bit from here
     uint spill = 0u;
-    if (!h1.fg && r.y != 0u) imageStore(u_edges_img, x + H, uvec4(r.y));
-    if (!h_1.fg && l.x != 0u) imageStore(u_edges_img, x - H, uvec4(l.x));
-    if (!v1.fg && d.y != 0u) imageStore(u_edges_img, x + V, uvec4(d.y));
-    if (!v_1.fg && u.x != 0u) imageStore(u_edges_img, x - V, uvec4(u.x));
+    if (!h1.fg && r.y != 0u) imageStore(u_edges_img, x + H, uvec4(r.y | (u_pass << 3)));
+    if (!h_1.fg && l.x != 0u) imageStore(u_edges_img, x - H, uvec4(l.x | (u_pass << 3)));
+    if (!v1.fg && d.y != 0u) imageStore(u_edges_img, x + V, uvec4(d.y | (u_pass << 3)));
+    if (!v_1.fg && u.x != 0u) imageStore(u_edges_img, x - V, uvec4(u.x | (u_pass << 3)));
     spill = (h1.fg ? 0u : r.y) | (h_1.fg ? 0u : l.x) | (v1.fg ? 0u : d.y) | (v_1.fg ? 0u : u.x);
     if ((bits | spill) != 0u) {
         ivec2 lo = max(x - u_reach, ivec2(0)) / TILE, hi = min(x + u_reach, u_size - 1) / TILE;

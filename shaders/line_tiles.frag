@@ -8,7 +8,8 @@
 #ifndef LINE_RADIUS
 #define LINE_RADIUS 2
 #endif
-layout(r8ui, binding = 6) uniform readonly uimage2D u_edges;
+layout(r32ui, binding = 6) uniform readonly uimage2D u_edges;  // bits | pass << 3
+uniform uint u_pass;
 uniform ivec2 u_size;
 layout(location = 0) out uint o_any;
 
@@ -19,7 +20,7 @@ void main() {
     uint any_bits = 0u;
     for (int y = lo.y; y <= hi.y; ++y)
         for (int x = lo.x; x <= hi.x; ++x)
-            any_bits |= imageLoad(u_edges, ivec2(x, y)).r;
+            { uint e = imageLoad(u_edges, ivec2(x, y)).r; any_bits |= (e >> 3) == u_pass ? (e & 7u) : 0u; }
     o_any = any_bits != 0u ? 1u : 0u;
     if (any_bits != 0u) lt_tiles[atomicAdd(lt_count, 1u)] = uint(t.x) | (uint(t.y) << 16);
 }

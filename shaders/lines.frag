@@ -8,7 +8,8 @@
 #ifndef LINE_RADIUS
 #define LINE_RADIUS 1           // line search half-size (compiled in: the offsets' distances fold)
 #endif
-layout(r8ui, binding = 6) uniform readonly uimage2D u_edges;  // bits: 1 contour, 2 crease, 4 part
+layout(r32ui, binding = 6) uniform readonly uimage2D u_edges;  // bits (1 contour, 2 crease, 4 part) | pass << 3
+uniform uint u_pass;            // the edge pass whose bits count (older ones are stale)
 uniform vec3 u_kind_width;      // full width in px of contour, crease, part lines (0: not drawn)
 uniform vec3 u_kind_white;      // 1 where that kind is drawn white
 uniform vec3 u_kind_reach;      // 0.5 * width + 0.5 (float32, as the shader would compute it)
@@ -30,7 +31,8 @@ void main() {
     for (int dx = -LINE_RADIUS; dx <= LINE_RADIUS; ++dx) {
         ivec2 d = ivec2(dx, dy);
         ivec2 q = p + d;
-        uint bits = imageLoad(u_edges, q).r;   // 0 outside the image
+        uint e = imageLoad(u_edges, q).r;      // 0 outside the image
+        uint bits = (e >> 3) == u_pass ? e : 0u;
         float dist = length(vec2(d));
 #if DEPTH_WEIGHT
         float z = part_at(q) == 0u ? u_zrange.y : depth_at(q);

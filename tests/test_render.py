@@ -170,3 +170,24 @@ def test_foreground_box_holds_every_foreground_pixel(gl_ctx):
         r.release()
     assert boxes[0] is not None and boxes[0][2] * boxes[0][3] < 0.8 * size[0] * size[1]
     assert boxes[1] is None
+
+
+def test_a_later_frame_shows_none_of_an_earlier_frames_edges(gl_ctx):
+    """The edge bits and tile flags are not cleared per frame (each carries its pass number):
+    after a frame of one view, a frame of another equals the same frame from a fresh renderer."""
+    from gbuffer_npr import Camera
+
+    sc = load_default_scene()
+    size = (256, 192)
+    a = sc.resolved_camera(size)
+    t, e = np.asarray(a.target), np.asarray(a.eye)
+    b = Camera(eye=tuple(t + np.array([[0, -1, 0], [1, 0, 0], [0, 0, 1]]) @ (e - t)), target=a.target, up=a.up,
+               fov_y_deg=a.fov_y_deg)
+    used, fresh = Renderer(gl_ctx), Renderer(gl_ctx)
+    used.render(sc, a, size)
+    img = used.render(sc, b, size)
+    bits = used.read_edge_bits()
+    assert np.array_equal(img, fresh.render(sc, b, size))
+    assert np.array_equal(bits, fresh.read_edge_bits()) and bits.any()
+    used.release()
+    fresh.release()
