@@ -4,11 +4,11 @@ composite and readback, for Newell's teapot, teacup and teaspoon at 512, 1024 an
 
 GPU stages are timed with ctx.finish() after the draw, so the GPU's work is counted, not only
 the command submission.  The stage columns time the passes one by one (draw_gbuffer,
-draw_edges, draw_composite: tone pass + line pass); `frame` times one whole frame as the
-renderer and the window draw it (Renderer.draw_frame: the G-buffer, then the edge pass shading
-as it goes and the line pass; no readback), with the mesh on the GPU (steady state).  Medians
-of --repeat runs, the stages and the frame interleaved.  numpy runs single-threaded
-(OPENBLAS_NUM_THREADS=1).
+draw_edges, draw_composite: tone pass + line pass), interleaved with the CPU reference;
+`frame` times whole frames as the renderer and the window draw them (Renderer.draw_frame: the
+G-buffer, then the edge pass shading as it goes and the line pass; no readback), with the mesh on
+the GPU, 3 x --repeat frames back to back as in a render loop (not after the CPU reference's
+200 ms of numpy).  Medians.  numpy runs single-threaded (OPENBLAS_NUM_THREADS=1).
 
 usage: python benchmarks/bench_frame.py [--repeat 5] [--sizes 512,1024,2048] [--csv bench-out/frame.csv]
 """
@@ -68,10 +68,12 @@ def bench(ctx, scene, size, repeat):
         rows["gbuffer"].append(g)
         rows["edges_gpu"].append(e)
         rows["composite"].append(c)
-        rows["frame"].append(timed(lambda: r.draw_frame(scene, cam, size), ctx.finish)[0])
+        r.draw_frame(scene, cam, size)
         rows["readback"].append(timed(r.read_image)[0])
         gb = r.read_gbuffer()
         rows["edges_cpu"].append(timed(lambda gb=gb: detect_edges(gb, scene.style.crease_angle_deg))[0])
+    for _ in range(3 * repeat):
+        rows["frame"].append(timed(lambda: r.draw_frame(scene, cam, size), ctx.finish)[0])
     n_tri = r.entry.mesh.n_triangles
     r.release()
     return {k: statistics.median(v) for k, v in rows.items()}, n_tri

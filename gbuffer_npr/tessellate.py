@@ -111,24 +111,39 @@ def _density_samples(surface, k=SAMPLES):
     return out
 
 
-def segment_counts(surface, tol_fn, k=SAMPLES):
-    """Segments per knot span in u and v so that the chordal error stays under tolerance.
+def segment_counts(surfaces, tol_fn, k=SAMPLES) -> tuple:
+    """Segments per knot span in u and v, per surface, so that the chordal error stays under
+    tolerance: [((a_u, b_u, counts_u), (a_v, b_v, counts_v)), ...], and the world tolerance of
+    every span pair, [(mu, mv) array, ...].
 
     tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
+    Every surface's span pairs go through one vectorised call (models of many patches).
     """
-    au, bu, av, bv, P, A, C, B = _density_samples(surface, k)
-    tol = tol_fn(P).min(axis=(1, 3))  # (mu, mv)
-    Lu = (bu - au)[:, None]
-    Lv = (bv - av)[None, :]
-    hu, hv = _cell_sizes(A, C, B, tol, np.broadcast_to(Lu, tol.shape), np.broadcast_to(Lv, tol.shape))
+    samples = [_density_samples(s, k) for s in surfaces]
+    if not samples:
+        return [], []
+    flat = lambda x: x.reshape(-1, x.shape[-1])  # noqa: E731  (mu, mv, n) -> (mu mv, n)
+    P = np.concatenate([d[4].transpose(0, 2, 1, 3, 4).reshape(-1, k * k, 3) for d in samples])
+    A = np.concatenate([flat(d[5]) for d in samples])
+    C = np.concatenate([flat(d[6]) for d in samples])
+    B = np.concatenate([flat(d[7]) for d in samples])
+    Lu = np.concatenate([np.repeat(d[1] - d[0], len(d[2])) for d in samples])
+    Lv = np.concatenate([np.tile(d[3] - d[2], len(d[0])) for d in samples])
+    tol = tol_fn(P).min(axis=-1)
+    hu, hv = _cell_sizes(A[None], C[None], B[None], tol[None], Lu[None], Lv[None])
     with np.errstate(divide="ignore", invalid="ignore"):
-        cu = np.ceil(Lu / hu - 1e-9)
-        cv = np.ceil(Lv / hv - 1e-9)
-    cu = np.nan_to_num(cu, nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
-    cv = np.nan_to_num(cv, nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
-    nu_seg = np.clip(cu.max(axis=1), 1, MAX_SEGMENTS_PER_SPAN).astype(int)  # per u span (over all v spans)
-    nv_seg = np.clip(cv.max(axis=0), 1, MAX_SEGMENTS_PER_SPAN).astype(int)
-    return (au, bu, nu_seg), (av, bv, nv_seg)
+        cu = np.nan_to_num(np.ceil(Lu / hu[0] - 1e-9), nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
+        cv = np.nan_to_num(np.ceil(Lv / hv[0] - 1e-9), nan=1.0, posinf=MAX_SEGMENTS_PER_SPAN)
+    out, tols, start = [], [], 0
+    for au, bu, av, bv, *_ in samples:
+        mu, mv = len(au), len(av)
+        su, sv = cu[start:start + mu * mv].reshape(mu, mv), cv[start:start + mu * mv].reshape(mu, mv)
+        start += mu * mv
+        nu_seg = np.clip(su.max(axis=1), 1, MAX_SEGMENTS_PER_SPAN).astype(int)  # per u span (over all v spans)
+        nv_seg = np.clip(sv.max(axis=0), 1, MAX_SEGMENTS_PER_SPAN).astype(int)
+        out.append(((au, bu, nu_seg), (av, bv, nv_seg)))
+        tols.append(tol[start - mu * mv:start].reshape(mu, mv))
+    return out, tols
 
 
 # cell aspects h_u / h_v tried, times the span's aspect (a quarter octave apart over 2^-8..2^8)
@@ -374,9 +389,10 @@ CHECK_TARGET = 0.7
 CHECK_ROUNDS = 4
 
 
-def _refine_where_over(surfaces, counts, tol_fn) -> bool:
-    """Measure every surface's grid error at its cells' midpoints and refine the spans where it is
-    over CHECK_LIMIT of the tolerance (in place); True if any count changed."""
+def _refine_where_over(surfaces, counts, span_tol) -> bool:
+    """Measure every surface's grid error at its cells' midpoints against its span pairs'
+    tolerances and refine the spans where it is over CHECK_LIMIT of it (in place); True if any
+    count changed."""
     def doubled(t):  # the grid's parameters and their midpoints, interleaved
         t2 = np.empty(2 * len(t) - 1)
         t2[::2], t2[1::2] = t, 0.5 * (t[:-1] + t[1:])
@@ -388,20 +404,22 @@ def _refine_where_over(surfaces, counts, tol_fn) -> bool:
     for i, (us2, vs2) in params.items():
         (au, bu, nu_seg), (av, bv, nv_seg) = counts[i]
         A = surfaces[i]._homog_grid(us2, vs2, 0, *bases[i])[0, 0]
-        X = np.moveaxis(A[:3] / A[3], 0, -1)  # (2 cu + 1, 2 cv + 1, 3)
-        V = X[::2, ::2]
-        tol = tol_fn(X)
+        X = A[:3] / A[3]  # (3, 2 cu + 1, 2 cv + 1)
+        V = X[:, ::2, ::2]
 
-        def ratio(sl, lin):
-            d = X[sl] - lin
-            return np.sqrt(np.einsum("...k,...k->...", d, d)) / tol[sl]
+        def err2(mid, lin):
+            d = mid - lin
+            return np.einsum("k...,k...->...", d, d)
 
-        eu = ratio(np.s_[1::2, ::2], 0.5 * (V[:-1] + V[1:]))  # (cu, cv + 1): midpoints of u edges
-        ev = ratio(np.s_[::2, 1::2], 0.5 * (V[:, :-1] + V[:, 1:]))  # (cu + 1, cv)
-        ec = ratio(np.s_[1::2, 1::2], 0.5 * (V[:-1, :-1] + V[1:, 1:]))  # (cu, cv): the diagonal a-c
+        eu = err2(X[:, 1::2, ::2], 0.5 * (V[:, :-1] + V[:, 1:]))  # (cu, cv + 1): midpoints of u edges
+        ev = err2(X[:, ::2, 1::2], 0.5 * (V[:, :, :-1] + V[:, :, 1:]))  # (cu + 1, cv)
+        ec = err2(X[:, 1::2, 1::2], 0.5 * (V[:, :-1, :-1] + V[:, 1:, 1:]))  # (cu, cv): the diagonal a-c
         cell = np.maximum.reduce([ec, eu[:, :-1], eu[:, 1:], ev[:-1], ev[1:]])
-        span = np.maximum.reduceat(np.maximum.reduceat(cell, np.r_[0, np.cumsum(nu_seg)[:-1]], axis=0),
-                                   np.r_[0, np.cumsum(nv_seg)[:-1]], axis=1)
+        tol = span_tol[i]
+        if cell.max() <= (CHECK_LIMIT * tol.min()) ** 2:  # the usual case: nowhere near
+            continue
+        span = np.sqrt(np.maximum.reduceat(np.maximum.reduceat(cell, np.r_[0, np.cumsum(nu_seg)[:-1]], axis=0),
+                                           np.r_[0, np.cumsum(nv_seg)[:-1]], axis=1)) / tol
         over = span > CHECK_LIMIT
         if not over.any():
             continue
@@ -469,7 +487,10 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     if cull and tol_world is None:
         for i, s in enumerate(surfaces):
             keep[i] = keep[i] and _in_frustum(*s.bounds(), cam, size)
-    counts = [segment_counts(s, tol_fn) if keep[i] else None for i, s in enumerate(surfaces)]
+    kept = [i for i in range(len(surfaces)) if keep[i]]
+    counts, span_tol = [None] * len(surfaces), [None] * len(surfaces)
+    for i, c, t in zip(kept, *segment_counts([surfaces[i] for i in kept], tol_fn)):
+        counts[i], span_tol[i] = c, t
     if sharing is None:  # view-independent: cached on the scene
         cached = getattr(scene, "_shared_edges_cache", None)
         if cached is None or cached[0] != len(surfaces):
@@ -481,7 +502,7 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     budget = memory_budget() if max_bytes is None else max_bytes
     for _ in range(CHECK_ROUNDS):
         _check_budget(counts, budget)
-        if not _refine_where_over(surfaces, counts, tol_fn):
+        if not _refine_where_over(surfaces, counts, span_tol):
             break
         _unify_shared(counts, sharing, keep)
     _check_budget(counts, budget)
