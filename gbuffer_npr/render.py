@@ -103,7 +103,7 @@ class Renderer:
         self._tiles_radius = -1  # the line radius the tile flags cover
         # the edge pass's number: the tile flags hold the pass that listed them and the edge bits
         # carry the pass that marked them (bits | pass << 3), so neither needs a clear per frame
-        # (on llvmpipe each clear costs a frame 1.1-1.2 ms, the 64 KB tile flags as much as the bits)
+        # (the two clears cost a frame about 1.3 ms on llvmpipe, the 64 KB of flags as much as the bits)
         self._pass_no = PASS0
         self._box_key, self._box = None, None  # the foreground passes' scissor box, per view
         self.scene: Scene | None = None
@@ -219,7 +219,7 @@ class Renderer:
         line_radius = max(int(line_radius), 1)
         prog["u_reach"].value = line_radius + 1
         self._foreground_pass(prog, fbo)
-        ctx.memory_barrier()  # edge bits (texelFetch), the tile list (storage, indirect command) next
+        ctx.memory_barrier()  # edge bits (image loads), the tile list (storage, indirect command) next
         self._tiles_radius = line_radius
 
     def _next_pass(self) -> None:
