@@ -276,15 +276,10 @@ class Renderer:
         if self._box_key == key:
             return self._box
         self._box_key, self._box = key, None
-        surfaces = self.scene.surfaces if self.scene is not None else []
-        if not surfaces:
+        if self.scene is None or not self.scene.surfaces:
             return None
-        cache = getattr(self.scene, "_hull_points_cache", None)
-        if cache is None or cache[0] != len(surfaces):
-            cache = (len(surfaces), np.concatenate([s.control_points.reshape(-1, 3) for s in surfaces]))
-            self.scene._hull_points_cache = cache
         cam, (W, H) = self.camera, self.size
-        pv = cam.to_view(cache[1])
+        pv = cam.to_view(self.scene.control_points())
         if not np.all(np.isfinite(pv)) or (not cam.is_ortho and not np.all(pv[:, 2] < 0.0)):
             return None
         xy = cam.project_view(pv, (W, H))  # row 0 at the top

@@ -128,6 +128,16 @@ class Scene:
         """Whether any part has the metal material (the only reader of the surface and uv targets)."""
         return any(p.material.type == "metal" for p in self.parts)
 
+    def control_points(self) -> np.ndarray:
+        """Every surface's control points, (N, 3) world, cached per surface count.  Their convex
+        hull holds the whole scene (NURBS weights are positive)."""
+        surfaces = self.surfaces
+        cached = getattr(self, "_control_points_cache", None)
+        if cached is None or cached[0] != len(surfaces):
+            cached = (len(surfaces), np.concatenate([s.control_points.reshape(-1, 3) for s in surfaces]))
+            self._control_points_cache = cached
+        return cached[1]
+
     def bounds(self) -> tuple[np.ndarray, np.ndarray]:
         los, his = zip(*(s.bounds() for s in self.surfaces))
         return np.min(los, axis=0), np.max(his, axis=0)
@@ -142,7 +152,7 @@ class Scene:
             if cached is not None and cached[0] == (aspect, len(self.surfaces)):
                 cam = cached[1]
             else:
-                pts = np.concatenate([s.control_points.reshape(-1, 3) for s in self.surfaces])
+                pts = self.control_points()
                 if len(pts) > 20000:
                     pts = pts[np.linspace(0, len(pts) - 1, 20000).astype(int)]
                 cam = Camera.three_quarter(lo, hi, up=self.up, aspect=aspect, points=pts)

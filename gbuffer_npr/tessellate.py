@@ -389,16 +389,18 @@ CHECK_TARGET = 0.7
 CHECK_ROUNDS = 4
 
 
-def _refine_where_over(surfaces, counts, span_tol) -> bool:
+def _refine_where_over(surfaces, counts, span_tol, passed) -> bool:
     """Measure every surface's grid error at its cells' midpoints against its span pairs'
     tolerances and refine the spans where it is over CHECK_LIMIT of it (in place); True if any
-    count changed."""
+    count changed.  `passed` maps a surface to the counts it last passed with: those are not
+    measured again (a round after a refinement re-measures only what it, or sharing, changed)."""
     def doubled(t):  # the grid's parameters and their midpoints, interleaved
         t2 = np.empty(2 * len(t) - 1)
         t2[::2], t2[1::2] = t, 0.5 * (t[:-1] + t[1:])
         return t2
 
-    params = {i: (doubled(_params(*c[0])), doubled(_params(*c[1]))) for i, c in enumerate(counts) if c is not None}
+    params = {i: (doubled(_params(*c[0])), doubled(_params(*c[1]))) for i, c in enumerate(counts)
+              if c is not None and not (i in passed and all(np.array_equal(c[d][2], passed[i][d]) for d in (0, 1)))}
     bases = _batched_bases(surfaces, params, order=0)
     changed = False
     for i, (us2, vs2) in params.items():
@@ -417,11 +419,13 @@ def _refine_where_over(surfaces, counts, span_tol) -> bool:
         cell = np.maximum.reduce([ec, eu[:, :-1], eu[:, 1:], ev[:-1], ev[1:]])
         tol = span_tol[i]
         if cell.max() <= (CHECK_LIMIT * tol.min()) ** 2:  # the usual case: nowhere near
+            passed[i] = (nu_seg, nv_seg)
             continue
         span = np.sqrt(np.maximum.reduceat(np.maximum.reduceat(cell, np.r_[0, np.cumsum(nu_seg)[:-1]], axis=0),
                                            np.r_[0, np.cumsum(nv_seg)[:-1]], axis=1)) / tol
         over = span > CHECK_LIMIT
         if not over.any():
+            passed[i] = (nu_seg, nv_seg)
             continue
         f = np.where(over, np.sqrt(span / CHECK_TARGET), 1.0)
         nu_new = np.maximum(np.minimum(np.ceil(nu_seg * f.max(axis=1)), MAX_SEGMENTS_PER_SPAN).astype(int), nu_seg)
@@ -500,9 +504,10 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     _unify_shared(counts, sharing, keep)
     # the density is an estimate from samples: measure the grid's error and refine where it is over
     budget = memory_budget() if max_bytes is None else max_bytes
+    passed: dict = {}
     for _ in range(CHECK_ROUNDS):
         _check_budget(counts, budget)
-        if not _refine_where_over(surfaces, counts, span_tol):
+        if not _refine_where_over(surfaces, counts, span_tol, passed):
             break
         _unify_shared(counts, sharing, keep)
     _check_budget(counts, budget)
