@@ -122,7 +122,7 @@ def _view_dirs(camera, size) -> np.ndarray:
 
 
 def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: float = DEPTH_JUMP_PX,
-                 subpixel: bool = False) -> EdgeMaps:
+                 subpixel: bool = False, pieces: tuple | None = None) -> EdgeMaps:
     """Contour, crease and part masks from a G-buffer (CPU reference, vectorised numpy).
 
     Parameters
@@ -137,6 +137,10 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
     subpixel : bool, keyword-only
         Place smooth silhouettes on the pixel their crossing falls in (see module notes);
         False (default, the contract) marks the nearer pixel always.
+    pieces : (pieces, parts), keyword-only
+        The mesh's line pieces in this view (`Renderer.line_pieces`: its open boundary and smooth
+        contour): contour crossings move onto them (`refine_crossings`), as the GPU's pieces pass
+        does.  The masks do not change.
 
     Returns
     -------
@@ -298,5 +302,103 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
                 out[:-1, :] |= (m_p * bit).astype(np.uint8)
                 out[1:, :] |= (m_q * bit).astype(np.uint8)
     em = EdgeMaps.from_bits(out)
+    if pieces is not None:
+        refine_crossings(crossings_out, gb, *pieces)
     em.crossings = crossings_out
     return em
+
+
+def _row_crossings(A: np.ndarray, B: np.ndarray, axis: int):
+    """Where pieces A -> B (n, 3: x, y, depth; pixel coordinates) cross the pair segments of one
+    axis: for horizontal pairs (axis 1) the lines y = r + 0.5, for vertical pairs (axis 0) the
+    lines x = c + 0.5.  Returns piece index, the crossing's along-coordinate and the piece
+    parameter s in [0, 1]."""
+    j = 1 if axis == 1 else 0  # the coordinate the pair lines fix
+    lo, hi = np.minimum(A[:, j], B[:, j]), np.maximum(A[:, j], B[:, j])
+    first = np.ceil(lo - 0.5).astype(np.int64)
+    last = np.floor(hi - 0.5).astype(np.int64)
+    n = np.maximum(last - first + 1, 0)
+    seg = np.repeat(np.arange(len(A)), n)
+    line = np.repeat(first, n) + (np.arange(n.sum()) - np.repeat(np.cumsum(n) - n, n))
+    d = B[seg, j] - A[seg, j]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = np.where(d != 0, (line + 0.5 - A[seg, j]) / d, 0.0)
+    s = np.clip(s, 0.0, 1.0)
+    along = A[seg, 1 - j] + s * (B[seg, 1 - j] - A[seg, 1 - j])
+    return seg, line, along, s
+
+
+def refine_crossings(crossings: dict, gb: GBuffer, pieces: np.ndarray, parts: np.ndarray) -> dict:
+    """Contour crossings moved onto line pieces (numpy mirror of shaders/line_pieces.glsl).
+
+    Parameters
+    ----------
+    crossings : dict
+        `t_h`, `t_v`, `kinds_h`, `kinds_v` as `detect_edges` gives them (changed in place).
+    gb : GBuffer
+    pieces : (n, 2, 3) float
+        Line pieces in pixel coordinates with their view depth (`Renderer.line_pieces`).
+    parts : (n,) int
+        Each piece's part number.
+
+    Where a piece crosses a pair line, the pair the crossing falls in takes it when it holds a
+    contour whose nearer pixel shows the piece's part at a depth within `_piece_depth_ok` of the
+    piece's there; else the neighbour pair nearer the crossing (which lies within half a pixel
+    beyond that pair's end: the true curve outside the mesh's chord) takes it, clamped, on the
+    same terms.
+    """
+    H, W = gb.depth.shape
+    if len(pieces) == 0:
+        return crossings
+    A, B = pieces[:, 0].astype(np.float64), pieces[:, 1].astype(np.float64)
+    z = np.where(gb.id > 0, gb.depth, np.inf).astype(np.float64)
+    px_const = gb.camera.ortho_height / H if gb.camera.is_ortho else None
+    f = gb.camera.focal_px(H)
+    for axis, name in ((1, "h"), (0, "v")):
+        seg, line, along, s = _row_crossings(A, B, axis)
+        za, zb = A[seg, 2], B[seg, 2]
+        zs = za + s * (zb - za) if gb.camera.is_ortho else za * zb / (zb + s * (za - zb))
+        k0 = np.floor(along - 0.5).astype(np.int64)
+        t0 = along - 0.5 - k0
+        kinds, ts = crossings[f"kinds_{name}"], crossings[f"t_{name}"]
+
+        def take(k, t, sel):
+            """Pairs (line, k) for the crossings `sel` that take t: a mask over `sel`."""
+            ln, part = line[sel], parts[seg[sel]]
+            r, c = (ln, k) if axis == 1 else (k, ln)
+            r2, c2 = (r, c + 1) if axis == 1 else (r + 1, c)
+            ok = (t >= -0.5) & (t <= 1.5) & (r >= 0) & (c >= 0) & (r2 < H) & (c2 < W)
+            rc, cc, r2c, c2c = (np.clip(a, 0, m - 1) for a, m in ((r, H), (c, W), (r2, H), (c2, W)))
+            ok &= (kinds[rc, cc] & 1) != 0
+            zp, zq = z[rc, cc], z[r2c, c2c]
+            p_near = zp <= zq
+            rn, cn = np.where(p_near, rc, r2c), np.where(p_near, cc, c2c)
+            ri, ci = np.where(p_near, 2 * rc - r2c, 2 * r2c - rc), np.where(p_near, 2 * cc - c2c, 2 * c2c - cc)
+            inner_ok = (ri >= 0) & (ci >= 0) & (ri < H) & (ci < W)
+            zi = np.where(inner_ok, z[np.clip(ri, 0, H - 1), np.clip(ci, 0, W - 1)], np.inf)
+            zn, zf = np.minimum(zp, zq), np.maximum(zp, zq)
+            px = np.full_like(zn, px_const) if px_const is not None else zn / f
+            with np.errstate(invalid="ignore"):
+                ok &= (gb.id[rn, cn] == part) & _piece_depth_ok(zs[sel], zn, zi, zf, px)
+            tq = np.floor(np.clip(t[ok], 0.0, 1.0) * np.float32(255) + np.float32(0.5)) / np.float32(255)
+            ts[r[ok], c[ok]] = tq.astype(np.float32)
+            return ok
+
+        every = np.arange(len(seg))
+        main = take(k0, t0, every)
+        rest = every[~main]
+        lower = t0[rest] < 0.5  # the nearer neighbour: the one before, else the one after
+        take(np.where(lower, k0[rest] - 1, k0[rest] + 1), np.where(lower, t0[rest] + 1, t0[rest] - 1), rest)
+    return crossings
+
+
+def _piece_depth_ok(zs, zn, zi, zf, px):
+    """Whether a line piece at view depth zs belongs to the nearer pixel of its pair (depth zn; zi
+    its inner neighbour's, inf if background; zf the far pixel's, inf if background; px the
+    pixel footprint at zn): within four times the near surface's depth step per pixel plus four
+    footprints (a surface turning away at its silhouette steepens within the pixel), and nearer
+    it than half-way to the far pixel."""
+    step = np.where(np.isfinite(zi), np.abs(zn - zi), 0.0)
+    allow = 4.0 * step + 4.0 * px
+    allow = np.where(np.isfinite(zf), np.minimum(allow, 0.5 * (zf - zn)), allow)
+    return np.abs(zs - zn) <= allow

@@ -193,6 +193,11 @@ class GBufferPass:
             self._mesh_key = key
         return self._buffers
 
+    @property
+    def buffers(self) -> MeshBuffers | None:
+        """The vertex buffers of the last drawn mesh and view (None before a draw)."""
+        return self._buffers
+
     def draw(self, mesh, camera: Camera, size, framebuffer=None, with_uv: bool = True) -> None:
         """Render `mesh` seen by `camera` (near/far set) into this pass's targets, or into the given
         framebuffer (it must have the five colour attachments depth R32F, normal RGBA32F, part

@@ -36,7 +36,9 @@ class MeshEntry:
     window's world-space tolerance); axes: per-surface metal axes (`shading.metal_axes`);
     geometry: the surfaces it was made from (`scene_geometry`), what the renderer's mesh cache
     compares; tol_px: its tolerance in pixels (None for a world-space one); zrange and
-    zrange_camera: the view-depth range of the mesh for that camera (the depth line weight).
+    zrange_camera: the view-depth range of the mesh for that camera (the depth line weight);
+    boundary: the mesh's open boundary traced on its surfaces, world pieces (n, 2, 3) and their
+    part numbers (n,) (`mesh_edges.boundary_segments`), made when a pass first needs it.
     """
 
     mesh: object
@@ -47,6 +49,7 @@ class MeshEntry:
     tol_px: float | None = None
     zrange: tuple = (0.0, 1.0)
     zrange_camera: Camera | None = None
+    boundary: tuple | None = None
 
     @classmethod
     def of(cls, mesh, scene: Scene | None = None, camera: Camera | None = None, size=None,
@@ -136,6 +139,10 @@ class Renderer:
         # (a clear of either costs a full-image write every frame)
         self._pass_no = PASS0
         self._box_key, self._box = None, None  # the foreground passes' scissor box, per view
+        self._pieces = None  # line pieces in this view: the boundary's, then the contour's (pieces.comp)
+        self._pieces_count = None  # pieces.comp's indirect dispatch and the number of pieces
+        self._pieces_entry = None  # the mesh entry whose boundary the pieces buffer holds
+        self._pieces_origin = np.zeros(3)  # the world point its positions are relative to
         self.scene: Scene | None = None
         self.entry: MeshEntry | None = None
         self.camera: Camera | None = None
@@ -277,6 +284,96 @@ class Renderer:
         self._foreground_pass(prog, fbo)
         ctx.memory_barrier()  # edge bits (image loads), the tile list (storage, indirect command) next
         self._tiles_radius = line_radius
+        self._pieces_pass()
+
+    def line_pieces(self, contour: bool = True) -> tuple[np.ndarray, np.ndarray]:
+        """The line pieces of the current mesh in this view, as the pieces pass uses them: pieces
+        (n, 2, 3) of (x, y, view depth) in pixel coordinates (row 0 at the top) and their part
+        numbers (n,): the open boundary's, then (`contour`) the smooth contour's, computed here in
+        numpy as shaders/contours.comp computes them on the GPU (`edges.refine_crossings` and
+        `detect_edges(..., pieces=...)` take them)."""
+        from .mesh_edges import contour_segments, project_segments, project_view_segments
+
+        segs, parts = self._boundary_world()
+        pieces, parts = project_segments(segs, self.camera, self.size, parts)
+        if contour:
+            cv, cparts = contour_segments(self.entry.mesh, self.camera)
+            cp, cparts = project_view_segments(cv, self.camera, self.size, cparts)
+            pieces, parts = np.concatenate([pieces, cp]), np.concatenate([parts, cparts])
+        return pieces, parts
+
+    def _boundary_world(self) -> tuple[np.ndarray, np.ndarray]:
+        from .mesh_edges import boundary_segments
+
+        e = self.entry
+        if e.boundary is None:
+            e.boundary = boundary_segments(e.mesh, self.scene.surfaces)
+        return e.boundary
+
+    def _pieces_pass(self) -> None:
+        """Contour crossings onto the line pieces (mesh_edges): the open boundary's pieces sit in
+        the pieces buffer (`_upload_boundary`), contours.comp appends the smooth contour's, found
+        on the G-buffer pass's vertex buffers (one invocation a triangle), and pieces.comp (an
+        indirect dispatch over them all) moves each contour crossing a piece crosses onto it
+        (line_pieces.glsl).  Compute, not drawn quads: llvmpipe's cost per small triangle would
+        be most of the pass."""
+        bufs = self.gpass.buffers
+        if self.entry is None or self.scene is None or bufs is None or bufs.n_triangles == 0:
+            return
+        ctx = self.ctx
+        W, H = self.size
+        cam = self.camera
+        nb, nt = self._upload_boundary(nt=int(bufs.n_triangles)), int(bufs.n_triangles)
+        self._pieces_count.write(np.array([(nb + 63) // 64, 1, 1, nb], np.uint32).tobytes())
+        comp = self._programs.compute("contours.comp")
+        for unit, b in ((0, bufs.buffers[0]), (1, bufs.buffers[1]), (2, bufs.buffers[3]), (3, bufs.ibo),
+                        (4, self._pieces), (5, self._pieces_count)):
+            b.bind_to_storage_buffer(unit)
+        groups = (nt + 63) // 64
+        gx = min(groups, 65535)
+        self._set(comp, {"u_size": (W, H), "u_ortho": bool(cam.is_ortho), "u_focal": float(cam.focal_px(H)),
+                         "u_n_triangles": nt, "u_row": gx * 64, "u_near": float(cam.near or 0.0),
+                         "u_capacity": nb + nt})
+        comp.run(gx, (groups + gx - 1) // gx)
+        ctx.memory_barrier()  # the pieces and the dispatch size
+        comp = self._programs.compute("pieces.comp")
+        for unit, tex in zip(CROSS_UNITS, self._cross):
+            tex.bind_to_image(unit, read=True, write=True)
+        self._bind_gbuffer(comp)
+        R = np.asarray(cam.rotation, np.float64)
+        offset = R @ (self._pieces_origin - np.asarray(cam.eye, np.float64))
+        self._set(comp, {"u_pass": self._pass_no, "u_n_world": nb, "u_near": float(cam.near or 0.0),
+                         "u_rotation": tuple(R.T.astype(np.float32).ravel().tolist()),
+                         "u_offset": tuple(float(x) for x in offset)})
+        comp.run_indirect(self._pieces_count)
+        ctx.memory_barrier()  # the crossings, before the strokes read them
+
+    def _upload_boundary(self, nt: int) -> int:
+        """The open boundary's pieces in the pieces buffer (once per mesh: world positions less the
+        mesh's origin, float32, projected by pieces.comp), with room after them for `nt` contour
+        pieces; returns their number."""
+        ctx = self.ctx
+        e = self.entry
+        segs, parts = self._boundary_world()
+        nb = len(segs)
+        need = 32 * (nb + nt)
+        fresh = self._pieces is None or self._pieces.size < need
+        if fresh:
+            for o in (self._pieces, self._pieces_count):
+                if o is not None:
+                    o.release()
+            self._pieces = ctx.buffer(reserve=max(need, 4096), dynamic=True)
+            self._pieces_count = ctx.buffer(reserve=16)
+        if fresh or self._pieces_entry is not e:
+            P = np.asarray(e.mesh.positions, np.float64)
+            self._pieces_origin = 0.5 * (P.min(0) + P.max(0)) if len(P) else np.zeros(3)
+            if nb:
+                data = np.zeros((nb, 8), np.float32)
+                data[:, 0:3], data[:, 4:7] = segs[:, 0] - self._pieces_origin, segs[:, 1] - self._pieces_origin
+                data[:, 3] = parts.astype(np.uint32).view(np.float32)
+                self._pieces.write(data.tobytes())
+            self._pieces_entry = e
+        return nb
 
     def _next_pass(self) -> None:
         """Number the edge pass about to run.  Tile flags and edge bits start cleared (0) and

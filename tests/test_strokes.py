@@ -197,14 +197,17 @@ def test_close_outlines_stay_apart(renderer, tmp_path, size):
 
 
 # ------------------------------------------------------------------ crossings and vector output
-def test_gpu_crossings_match_the_cpu_reference(renderer):
-    sc = load_scene(os.path.join(CASES, "torus.json"))
+@pytest.mark.parametrize("name", ["torus", "tube"])
+def test_gpu_crossings_match_the_cpu_reference(renderer, tmp_path, name):
+    """The GPU's crossings, line pieces included (the torus's contour, the tube's open rims), as
+    the numpy reference gives them."""
+    sc = load_scene(os.path.join(CASES, "torus.json")) if name == "torus" else _tube_scene(tmp_path)
     size = (384, 320)
     renderer.prepare(sc, None, size)
     renderer.draw_gbuffer(with_uv=True)
     renderer.draw_edges()
     gpu = renderer.read_crossings()
-    cpu = detect_edges(renderer.read_gbuffer()).crossings
+    cpu = detect_edges(renderer.read_gbuffer(), pieces=renderer.line_pieces()).crossings
     for a in "hv":
         kg, kc = gpu[f"kinds_{a}"], cpu[f"kinds_{a}"]
         assert np.mean(kg == kc) > 0.9995
@@ -326,6 +329,104 @@ def test_interpenetrating_spheres_strokes(renderer, tmp_path):
               analytic.circle_curve(cc, n, rad, cam, size, max_gap=0.05)):
         P = np.vstack([P, P[:1]])
         lines += _runs(cam.project(P, size), analytic.visible(P, cam, occ))
+    dark, w = _draw(renderer, sc, size)
+    got = stroke_figures(dark, lines, w)
+    ideal = stroke_figures(_ideal(lines, size, w), lines, w)
+    assert _meets(ideal), ideal
+    assert _meets(got), (got, "ideal", ideal)
+
+
+# ------------------------------------------------------------------ boundaries
+def _tube_scene(tmp_path):
+    """An open tube x^2 + y^2 = 1, 0 <= z <= 1 (an exact rational quadratic circle swept
+    linearly), seen from above at an angle: its top rim lies against the background behind and
+    against the tube's own inside in front, its bottom rim in front against the background."""
+    h = np.sqrt(0.5)
+    ring = [(1, 0), (1, 1), (0, 1), (-1, 1), (-1, 0), (-1, -1), (0, -1), (1, -1), (1, 0)]
+    w = [1, h, 1, h, 1, h, 1, h, 1]
+    surf = {"degree_u": 2, "degree_v": 1, "knots_u": [0, 0, 0, .25, .25, .5, .5, .75, .75, 1, 1, 1],
+            "knots_v": [0, 0, 1, 1], "control_points": [[[x, y, 0.0], [x, y, 1.0]] for x, y in ring],
+            "weights": [[wi, wi] for wi in w]}
+    doc = {"format": "gbuffer-npr-scene", "version": 1,
+           "camera": {"projection": "perspective", "eye": [2.5, -3.5, 3.0], "target": [0, 0, 0.4], "up": [0, 0, 1],
+                      "fov_y_deg": 40},
+           "parts": [{"name": "tube", "material": {"type": "matte", "color": [1, 1, 1]}, "surfaces": [surf]}]}
+    p = tmp_path / "tube.json"
+    p.write_text(json.dumps(doc))
+    return _lines_only(load_scene(str(p)))
+
+
+def _tube_hit(o, d):
+    """Nearest ray parameter where rays o + t d (t > 1e-9) meet the open tube, inf if none."""
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - 1
+    disc = np.sqrt(np.maximum(b * b - 4 * a * c, 0))
+    best = np.full(len(o), np.inf)
+    for t in ((-b - disc) / (2 * a), (-b + disc) / (2 * a)):
+        z = o[:, 2] + t * d[:, 2]
+        ok = (b * b - 4 * a * c >= 0) & (t > 1e-9) & (z >= 0) & (z <= 1)
+        best = np.where(ok & (t < best), t, best)
+    return best
+
+
+def _tube_truth(cam, size):
+    """The tube's visible lines in pixels: both rims (ray-cast visibility) and the two silhouette
+    generators, through the tangent points of the eye's lines to the unit circle."""
+    th = np.linspace(0, 2 * np.pi, 20000)
+    eye = np.asarray(cam.eye, float)
+    lines = []
+    for z in (0.0, 1.0):
+        P = np.stack([np.cos(th), np.sin(th), np.full_like(th, z)], -1)
+        d = P - eye
+        vis = _tube_hit(np.repeat(eye[None], len(P), 0), d) >= 1 - 1e-7
+        lines += _runs(cam.project(P, size), vis)
+    rho, phi = np.hypot(eye[0], eye[1]), np.arctan2(eye[1], eye[0])
+    gens = []
+    for s in (-1, 1):
+        a = phi + s * np.arccos(1 / rho)
+        G = np.stack([np.full(400, np.cos(a)), np.full(400, np.sin(a)), np.linspace(0, 1, 400)], -1)
+        gens.append(cam.project(G, size))
+    return lines, gens
+
+
+def test_boundary_crossings_sit_on_the_rim(renderer, tmp_path):
+    """Where a surface simply ends the G-buffer knows only which pixel centres it covers; the
+    pieces pass puts the crossing on the boundary curve itself (typically to a hundredth of a
+    pixel), not halfway between the centres (up to half a pixel off).  Where the curve passes
+    beyond the uncovered centre (the mesh's chord lies inside it by up to the tessellation
+    tolerance) the crossing stays at that centre, hence the 95th percentile's bound."""
+    from scipy.spatial import cKDTree
+
+    size = (512, 512)
+    sc = _tube_scene(tmp_path)
+    cam = renderer.prepare(sc, None, size)
+    renderer.draw_gbuffer()
+    renderer.draw_edges()
+    cr = renderer.read_crossings()
+    th = np.linspace(0, 2 * np.pi, 40000)
+    rim = cam.project(np.stack([np.cos(th), np.sin(th), np.ones_like(th)], -1), size)
+    _, gens = _tube_truth(cam, size)
+    pts = []
+    for a in "hv":
+        r, c = np.nonzero((cr[f"kinds_{a}"] & 1) > 0)
+        t = cr[f"t_{a}"][r, c]
+        pts.append(np.stack([c + 0.5 + (t if a == "h" else 0), r + 0.5 + (t if a == "v" else 0)], -1))
+    P = np.vstack(pts)
+    d, _ = cKDTree(rim).query(P)
+    dg, _ = cKDTree(np.vstack(gens)).query(P)
+    on_rim = (d < 1.5) & (dg > 3.0)
+    assert on_rim.sum() > 800
+    assert np.median(d[on_rim]) <= 0.03, np.median(d[on_rim])
+    assert np.percentile(d[on_rim], 95) <= 0.15, np.percentile(d[on_rim], 95)
+
+
+def test_tube_strokes(renderer, tmp_path):
+    size = (512, 512)
+    sc = _tube_scene(tmp_path)
+    cam = sc.resolved_camera(size)
+    lines, gens = _tube_truth(cam, size)
+    lines = lines + gens
     dark, w = _draw(renderer, sc, size)
     got = stroke_figures(dark, lines, w)
     ideal = stroke_figures(_ideal(lines, size, w), lines, w)

@@ -67,6 +67,14 @@ class ProgramCache:
             prog = self._programs[key] = load_program(self.ctx, vertex, fragment, defines)
         return prog
 
+    def compute(self, name: str, defines: dict | None = None):
+        """The compute shader shaders/<name> with these defines."""
+        key = (name, None, tuple(sorted((defines or {}).items())))
+        prog = self._programs.get(key)
+        if prog is None:
+            prog = self._programs[key] = load_compute(self.ctx, name, defines)
+        return prog
+
     def __len__(self) -> int:
         return len(self._programs)
 
