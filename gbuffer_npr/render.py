@@ -143,6 +143,7 @@ class Renderer:
         self._pieces_count = None  # pieces.comp's indirect dispatch and the number of pieces
         self._pieces_entry = None  # the mesh entry whose boundary the pieces buffer holds
         self._pieces_origin = np.zeros(3)  # the world point its positions are relative to
+        self._pieces_ready = None  # (entry, camera, size, boundary pieces) the buffer holds pieces for
         self.scene: Scene | None = None
         self.entry: MeshEntry | None = None
         self.camera: Camera | None = None
@@ -197,14 +198,21 @@ class Renderer:
         return cam
 
     # ------------------------------------------------------------------ passes
-    def draw_gbuffer(self, camera: Camera | None = None, size=None, with_uv: bool | None = None) -> None:
+    def draw_gbuffer(self, camera: Camera | None = None, size=None, with_uv: bool | None = None,
+                     pieces: bool = True) -> None:
         """The G-buffer pass; `with_uv` None: the surface and uv targets only when a part is metal
-        (the only reader in a frame)."""
+        (the only reader in a frame).  `pieces`: also find the view's line pieces, which the next
+        edge pass places its contour crossings on (`_contour_pieces`; per-pixel lines read no
+        crossings)."""
         cam = camera or self.camera
         size = tuple(size or self.size)
         self.camera, self.size = cam, size
         if with_uv is None:
             with_uv = self.scene.has_metal if self.scene is not None else True
+        if pieces:
+            self._contour_pieces()
+        else:
+            self._pieces_ready = None
         self.gpass.draw(self.entry.mesh, cam, size, with_uv=with_uv)
 
     def read_gbuffer(self):
@@ -310,20 +318,21 @@ class Renderer:
             e.boundary = boundary_segments(e.mesh, self.scene.surfaces)
         return e.boundary
 
-    def _pieces_pass(self) -> None:
-        """Contour crossings onto the line pieces (mesh_edges): the open boundary's pieces sit in
-        the pieces buffer (`_upload_boundary`), contours.comp appends the smooth contour's, found
-        on the G-buffer pass's vertex buffers (one invocation a triangle), and pieces.comp (an
-        indirect dispatch over them all) moves each contour crossing a piece crosses onto it
-        (line_pieces.glsl).  Compute, not drawn quads: llvmpipe's cost per small triangle would
-        be most of the pass."""
-        bufs = self.gpass.buffers
-        if self.entry is None or self.scene is None or bufs is None or bufs.n_triangles == 0:
+    def _contour_pieces(self) -> None:
+        """The line pieces of this view (mesh_edges) for the pieces pass: the open boundary's sit
+        in the pieces buffer (`_upload_boundary`), and contours.comp appends the smooth contour's,
+        found on the G-buffer pass's vertex buffers, one invocation a triangle.  It needs only
+        those, so it runs before the G-buffer draw: on llvmpipe a dispatch first finishes the
+        drawing queued before it."""
+        self._pieces_ready = None
+        if self.entry is None or self.scene is None or self.entry.mesh.n_triangles == 0:
             return
         ctx = self.ctx
         W, H = self.size
         cam = self.camera
-        nb, nt = self._upload_boundary(nt=int(bufs.n_triangles)), int(bufs.n_triangles)
+        bufs = self.gpass.upload(self.entry.mesh, cam)
+        nt = int(bufs.n_triangles)
+        nb = self._upload_boundary(nt)
         self._pieces_count.write(np.array([(nb + 63) // 64, 1, 1, nb], np.uint32).tobytes())
         comp = self._programs.compute("contours.comp")
         for unit, b in ((0, bufs.buffers[0]), (1, bufs.buffers[1]), (2, bufs.buffers[3]), (3, bufs.ibo),
@@ -336,10 +345,25 @@ class Renderer:
                          "u_capacity": nb + nt})
         comp.run(gx, (groups + gx - 1) // gx)
         ctx.memory_barrier()  # the pieces and the dispatch size
+        self._pieces_ready = (self.entry, cam, self.size, nb)
+
+    def _pieces_pass(self) -> None:
+        """Contour crossings onto the line pieces of this view (`_contour_pieces`): pieces.comp,
+        an indirect dispatch over them all, moves each contour crossing a piece crosses onto it
+        (line_pieces.glsl).  Compute, not drawn quads: llvmpipe's cost per small triangle would
+        be most of the pass."""
+        ready = self._pieces_ready
+        if ready is None or ready[0] is not self.entry or ready[1] != self.camera or ready[2] != self.size:
+            return
+        ctx = self.ctx
+        cam = self.camera
+        nb = ready[3]
         comp = self._programs.compute("pieces.comp")
         for unit, tex in zip(CROSS_UNITS, self._cross):
             tex.bind_to_image(unit, read=True, write=True)
         self._bind_gbuffer(comp)
+        self._pieces.bind_to_storage_buffer(4)
+        self._pieces_count.bind_to_storage_buffer(5)
         R = np.asarray(cam.rotation, np.float64)
         offset = R @ (self._pieces_origin - np.asarray(cam.eye, np.float64))
         self._set(comp, {"u_pass": self._pass_no, "u_n_world": nb, "u_near": float(cam.near or 0.0),
@@ -727,7 +751,7 @@ class Renderer:
         Returns the camera used (near/far fitted)."""
         style = style or scene.style
         cam = self.prepare(scene, camera, size, tol_px, reuse=reuse_mesh)
-        self.draw_gbuffer()
+        self.draw_gbuffer(pieces=style.subpixel_lines)
         self.draw_illustration(style, framebuffer=framebuffer)
         return cam
 

@@ -411,7 +411,8 @@ def sample_lines(polylines, gap: float = 0.25) -> tuple[np.ndarray, np.ndarray, 
     return np.vstack(P), np.vstack(T), np.concatenate(L)
 
 
-def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float = 0.25, margin: float = 3.0) -> dict:
+def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float = 0.25, margin: float = 3.0,
+                   others=None) -> dict:
     """How well a drawing draws given true lines: ink across each line and where it sits.
 
     For every sample along the true lines (visible runs, in pixel coordinates), the darkness is
@@ -427,6 +428,9 @@ def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float 
     polylines : list of (n, 2) arrays
     width : float
         The drawn line width in pixels.
+    others : list of (n, 2) arrays, optional
+        Further true lines that are not scored but crowd the scored ones (the other kinds' lines
+        when one kind is scored: a sample at a junction with them is left out as well).
 
     Returns
     -------
@@ -476,6 +480,12 @@ def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float 
     lateral = np.abs(((P[other] - P[own]) * N[own]).sum(-1))
     crowded = np.zeros(len(P), bool)
     crowded[own[lateral > 0.75]] = True
+    if others:
+        Q = sample_lines(others, gap)[0]
+        if len(Q):
+            # any sample of an unscored line that near: a junction or a close line of another kind
+            dq, _ = cKDTree(Q).query(P, distance_upper_bound=reach + 0.5 * width + 0.5)
+            crowded |= np.isfinite(dq)
     inside = (P[:, 0] > margin) & (P[:, 0] < W - margin) & (P[:, 1] > margin) & (P[:, 1] < H - margin)
     keep = ~crowded & inside
     if not keep.any():

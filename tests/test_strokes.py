@@ -432,3 +432,19 @@ def test_tube_strokes(renderer, tmp_path):
     ideal = stroke_figures(_ideal(lines, size, w), lines, w)
     assert _meets(ideal), ideal
     assert _meets(got), (got, "ideal", ideal)
+
+
+def test_other_lines_crowd_a_scored_kind():
+    """Scoring one kind's lines, the other kinds' lines still make the samples next to them
+    crowded (a junction: the centroid there is the pair's), as when all lines are scored."""
+    t = np.linspace(0.0, 1.0, 4000)[:, None]
+    a = np.array([8.0, 30.3]) + t * np.array([80.0, 0.0])          # one kind, horizontal
+    b = np.array([40.2, 8.0]) + t * np.array([0.0, 22.0])          # another, ending on it (a T)
+    size, w = (96, 48), 3.0
+    dark = ideal_stroke(np.vstack([a, b]), size, w)
+    alone = stroke_figures(dark, [a[[0, -1]]], w)
+    crowded = stroke_figures(dark, [a[[0, -1]]], w, others=[b[[0, -1]]])
+    both = stroke_figures(dark, [a[[0, -1]], b[[0, -1]]], w)
+    assert alone["centroid_p95_px"] > 0.05  # the T's ink pulls the centroid off the line
+    assert crowded["centroid_p95_px"] < 0.02 and both["centroid_p95_px"] < 0.02
+    assert crowded["n_samples"] < alone["n_samples"]
