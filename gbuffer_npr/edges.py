@@ -275,7 +275,13 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
         g2_far = np.where(p_near, sh(g2p, 1), sh(g2p, 0))
         grazing = jump & (g2_near < np.float32(0.1)) & (g2_far < np.float32(0.9) * g2_near) & (
             (sh(npd, 0) * sh(npd, 1)).sum(-1) > np.float32(0.94))
-        kinds = ((disc & ~grazing) * BIT_CONTOUR | crease * BIT_CREASE | part * BIT_PART).astype(np.uint8)
+        # a crease whose turn is spread over its neighbours on both sides (each turns the normal at
+        # least half as far) is a smooth surface curving hard (shaders/edges.frag): no stroke
+        c_pq = (n0 * n1).sum(-1)
+        c_m, c_q = (sh(npd, -1) * n0).sum(-1), (n1 * sh(npd, 2)).sum(-1)
+        spread = fm & f2 & (c_pq >= np.float32(2) * c_m * c_m - np.float32(1)) & (
+            c_pq >= np.float32(2) * c_q * c_q - np.float32(1))
+        kinds = ((disc & ~grazing) * BIT_CONTOUR | (crease & ~spread) * BIT_CREASE | part * BIT_PART).astype(np.uint8)
         tq = (np.floor(t * np.float32(255) + np.float32(0.5)) / np.float32(255)).astype(np.float32)
         name = "h" if axis == 1 else "v"
         full_t = np.full((H, W), np.nan, np.float32)

@@ -126,6 +126,13 @@ uvec2 pair_bits(Px m, Px p, Px q, Px q2, bool valid, vec2 axis, out uint cross) 
     // contour the near pixel is the one at its silhouette.  No stroke, though the mask keeps it.
     float g2_near = p_near ? p.g2 : q.g2, g2_far = p_near ? q.g2 : p.g2;
     if (jump && g2_near < 0.1 && g2_far < 0.9 * g2_near && dot(p.n, q.n) > 0.94) kinds &= ~1u;
+    // a crease whose turn is spread over its neighbours (each neighbouring pair on both sides turns
+    // the normal at least half as far: cos(pair) >= cos(2 x neighbour's)) is a smooth surface
+    // curving hard within a pixel or two (a rolled lip), not a crease: no stroke, the mask keeps it
+    if ((kinds & 2u) != 0u && m.fg && q2.fg) {
+        float c = dot(p.n, q.n), cm = dot(m.n, p.n), cq = dot(q.n, q2.n);
+        if (c >= 2.0 * cm * cm - 1.0 && c >= 2.0 * cq * cq - 1.0) kinds &= ~2u;
+    }
     cross = (valid && kinds != 0u) ? (uint(t * 255.0 + 0.5) | (kinds << 8)) : 0u;
     return valid ? bits : uvec2(0u);
 }

@@ -448,3 +448,29 @@ def test_other_lines_crowd_a_scored_kind():
     assert alone["centroid_p95_px"] > 0.05  # the T's ink pulls the centroid off the line
     assert crowded["centroid_p95_px"] < 0.02 and both["centroid_p95_px"] < 0.02
     assert crowded["n_samples"] < alone["n_samples"]
+
+
+def test_hard_curvature_is_no_crease_stroke():
+    """Normals turning 50 degrees a pixel between neighbours that turn 30 (a lip rolled within a
+    few pixels) mark creases in the mask but draw no crease stroke; two planes meeting at 90
+    degrees do both."""
+    from gbuffer_npr import Camera
+    from gbuffer_npr.gbuffer import GBuffer
+
+    H, W = 8, 12
+    cam = Camera(eye=(0, 0, 10), up=(0, 1, 0), projection="orthographic", ortho_height=2.0, near=1, far=20)
+    depth = np.full((H, W), 9.0, np.float32)
+    part = np.ones((H, W), np.uint32)
+
+    def edges(angles):
+        a = np.radians(np.asarray(angles, np.float32))[None, :].repeat(H, 0)
+        n = np.stack([np.sin(a), np.zeros_like(a), np.cos(a)], -1).astype(np.float32)
+        gb = GBuffer(depth, n, part, part, np.zeros((H, W, 2), np.float32), cam, (W, H))
+        return detect_edges(gb, crease_angle=40.0)
+
+    rolled = edges([-80, -80, -80, -80, -50, 0, 50, 80, 80, 80, 80, 80])
+    rolled_cols = np.flatnonzero(rolled.crease.any(0))
+    assert len(rolled_cols) > 0
+    assert not np.any(rolled.crossings["kinds_h"] & 2)
+    creased = edges(np.where(np.arange(W) < 6, -45.0, 45.0))
+    assert creased.crease.any() and np.any(creased.crossings["kinds_h"] & 2)
