@@ -497,18 +497,21 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
 
     params = {i: (_params(*c[0]), _params(*c[1])) for i, c in enumerate(counts) if c is not None}
     bases = _batched_bases(surfaces, {i: p for i, p in params.items() if not surfaces[i].trim_loops})
+    trimmed, trim_mesh = [i for i in params if surfaces[i].trim_loops], {}
+    if trimmed:  # the trimmed domains triangulated on their grids, all at once (trim.py)
+        from .trim import trimmed_meshes
+        trim_mesh = dict(zip(trimmed, trimmed_meshes([surfaces[i] for i in trimmed], [params[i] for i in trimmed],
+                                                     tol_fn)))
     pos, nrm, uvs, parts, surf, tris, grids = [], [], [], [], [], [], []
     offset = 0
     for i, s in enumerate(surfaces):
         if counts[i] is None:
             continue
         us, vs = params[i]
-        if s.trim_loops:  # trimmed: triangulate the trimmed domain on this grid (trim.py)
-            from .trim import clamp_uv, tessellate_trimmed
-            uv_t, tri_t = tessellate_trimmed(s, us, vs, tol_fn)
-            uv_t = clamp_uv(s, uv_t)
-            pos.append(s.evaluate(uv_t[:, 0], uv_t[:, 1]))
-            nrm.append(s.normals(uv_t[:, 0], uv_t[:, 1]))
+        if s.trim_loops:
+            uv_t, P_t, N_t, tri_t = trim_mesh[i]
+            pos.append(P_t)
+            nrm.append(N_t)
             uvs.append(uv_t)
             parts.append(np.full(len(uv_t), part_of[i], np.uint32))
             surf.append(np.full(len(uv_t), i + 1, np.uint32))

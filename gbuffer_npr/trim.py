@@ -22,12 +22,17 @@ Shewchuk's `triangle` is not used: its licence forbids commercial use.
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from scipy.spatial import Delaunay, cKDTree
 
 LOOP_STEP = 0.25  # max loop segment in grid cells
 CLEARANCE = 0.5  # grid vertices nearer than this (cells) to a loop are dropped
 SAMPLES_PER_DIAGONAL = 400  # boundary classification: sample spacing, scene diagonal / this
+LOOP_TOL = 0.25  # loop chords stay within this fraction of the view's tolerance of the trim curve
+MIN_SPLIT = 1.0 / 32  # loop segments shorter than this (cells) are not split further
+GAP = 4.0  # cells between two faces' grids in the shared index plane
 
 
 def loops_of(surface) -> list | None:
@@ -80,29 +85,100 @@ def _even_odd(pts: np.ndarray, loops) -> np.ndarray:
     return inside
 
 
-def _to_index(x, grid):
-    """Parameter -> continuous grid index (piecewise linear; every cell becomes length 1)."""
-    return np.interp(x, grid, np.arange(len(grid), dtype=np.float64))
 
 
-def _to_index_pts(uv, us, vs):
-    return np.stack([_to_index(uv[:, 0], us), _to_index(uv[:, 1], vs)], -1)
+class _Grids:
+    """The tensor grids (us, vs) of many faces in one plane: within a face every cell is a unit
+    square (the grid index, piecewise linear in the parameters), and the faces lie side by side
+    GAP cells apart (`offset`), so that one triangulation, one k-d tree and one point-in-polygon
+    pass serve them all without one face's points reaching another's."""
+
+    def __init__(self, grids):
+        F = len(grids)
+        self.n = np.array([[len(us), len(vs)] for us, vs in grids], np.int64).reshape(F, 2)
+        self.flat, self.start, self.key = [], [], []
+        for d in (0, 1):
+            n = self.n[:, d]
+            flat = np.concatenate([np.asarray(g[d], np.float64) for g in grids]) if F else np.zeros(0)
+            start = np.r_[0, np.cumsum(n)[:-1]].astype(np.int64)
+            f = np.repeat(np.arange(F), n)
+            lo, hi = flat[start], flat[start + n - 1]
+            self.flat.append(flat)
+            self.start.append(start)
+            # a search key that orders every face's parameters after the previous face's
+            self.key.append(2.0 * f + (flat - lo[f]) / (hi - lo)[f])
+        self.offset = _shelf_layout(self.n - 1)
+
+    def lo(self, d, f):
+        return self.flat[d][self.start[d][f]]
+
+    def hi(self, d, f):
+        return self.flat[d][self.start[d][f] + self.n[f, d] - 1]
+
+    def index(self, f, uv) -> np.ndarray:
+        """Parameters (N, 2) of faces f (N,) -> their grid index (clamped to the grid)."""
+        out = np.empty((len(f), 2))
+        for d in (0, 1):
+            lo, hi, start, n = self.lo(d, f), self.hi(d, f), self.start[d][f], self.n[f, d]
+            x = np.minimum(np.maximum(uv[:, d], lo), hi)
+            j = np.searchsorted(self.key[d], 2.0 * f + (x - lo) / (hi - lo), side="right") - 1
+            j = np.minimum(np.maximum(j, start), start + n - 2)
+            g0, g1 = self.flat[d][j], self.flat[d][j + 1]
+            out[:, d] = np.minimum(np.maximum(j - start + (x - g0) / (g1 - g0), 0.0), n - 1)
+        return out
+
+    def param(self, f, xi) -> np.ndarray:
+        """Grid index (N, 2) of faces f -> parameters (the inverse of `index`)."""
+        out = np.empty((len(f), 2))
+        for d in (0, 1):
+            start, n = self.start[d][f], self.n[f, d]
+            j = np.minimum(np.maximum(np.floor(xi[:, d]).astype(np.int64), 0), n - 2)
+            g0, g1 = self.flat[d][start + j], self.flat[d][start + j + 1]
+            out[:, d] = g0 + (xi[:, d] - j) * (g1 - g0)
+        return out
 
 
-def _densify(lp_uv: np.ndarray, us, vs, step=LOOP_STEP):
-    """Resample a closed uv polyline (linearly) so no segment exceeds `step` grid cells."""
-    ix = np.stack([_to_index(lp_uv[:, 0], us), _to_index(lp_uv[:, 1], vs)], -1)
-    seg = np.linalg.norm(np.diff(ix, axis=0), axis=1)
-    k = np.maximum(1, np.ceil(seg / step).astype(np.int64))
-    # fractions 0..(k-1)/k for every segment, vectorised
-    rep = np.repeat(np.arange(len(seg)), k)
-    start = np.repeat(np.cumsum(k) - k, k)
-    f = (np.arange(k.sum()) - start) / np.repeat(k, k)
-    a, b = lp_uv[:-1][rep], lp_uv[1:][rep]
-    return a + (b - a) * f[:, None]  # open (the closing point dropped)
+def _shelf_layout(ext: np.ndarray) -> np.ndarray:
+    """Corners (F, 2) of boxes of extents ext (F, 2) packed in shelves, GAP apart, about as wide
+    as the whole is tall."""
+    w, h = ext[:, 0] + GAP, ext[:, 1] + GAP
+    width = max(float(w.max(initial=0.0)), math.sqrt(float((w * h).sum())))
+    out = np.zeros((len(ext), 2))
+    x = y = row = 0.0
+    for i, (wi, hi) in enumerate(zip(w.tolist(), h.tolist())):
+        if x > 0 and x + wi > width:
+            x, y, row = 0.0, y + row, 0.0
+        out[i] = x, y
+        x, row = x + wi, max(row, hi)
+    return out
 
 
-LOOP_TOL = 0.25  # loop chords stay within this fraction of the view's tolerance of the trim curve
+def _cyclic_next(lid: np.ndarray) -> np.ndarray:
+    """For points of cyclic polylines stored one after another (loop ids lid, non-decreasing):
+    the index of each point's successor (the loop's first after its last)."""
+    n = len(lid)
+    i = np.arange(n)
+    last = np.r_[lid[1:] != lid[:-1], True] if n else np.zeros(0, bool)
+    first = np.r_[True, lid[1:] != lid[:-1]] if n else np.zeros(0, bool)
+    start = np.maximum.accumulate(np.where(first, i, 0)) if n else i
+    return np.where(last, start, i + 1)
+
+
+def _split_segments(lengths: np.ndarray, step: float):
+    """Each segment (of the given lengths) into ceil(length / step) equal pieces: the segment of
+    every new point and its fraction along it (vectorised over all segments)."""
+    k = np.maximum(1, np.ceil(lengths / step).astype(np.int64))
+    rep = np.repeat(np.arange(len(lengths)), k)
+    f = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    return rep, f
+
+
+def _resample(P: np.ndarray, lid: np.ndarray, lengths: np.ndarray, step: float):
+    """Cyclic polylines P (loop ids lid) resampled linearly so that no piece is longer than
+    `step` (segment lengths given, in any space): (points, their loop ids)."""
+    nxt = _cyclic_next(lid)
+    rep, f = _split_segments(lengths, step)
+    return P[rep] + (P[nxt[rep]] - P[rep]) * f[:, None], lid[rep]
 
 
 def _chord_dist(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -112,200 +188,323 @@ def _chord_dist(X: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.linalg.norm(X - (a + t[:, None] * ab), axis=1)
 
 
-def simplify_loop(lp_uv: np.ndarray, X: np.ndarray, tol: np.ndarray, ix: np.ndarray, max_len: float = 1.0,
-                  min_points: int = 4) -> np.ndarray:
-    """Indices of the points of a closed polyline (last point = first) kept so that every
-    dropped point lies within `tol` (per point) of the model-space chord X[a]-X[b] of the kept
-    points around it, and no kept segment is longer than `max_len` in the grid's index space
-    `ix` (so each spans at most one cell, where the grid's error bound holds).
+def simplify_loops(lid: np.ndarray, X: np.ndarray, tol: np.ndarray, ix: np.ndarray, max_len: float = 1.0,
+                   min_points: int = 4) -> np.ndarray:
+    """Indices of the points kept of closed polylines stored one after another (loop ids lid;
+    each loop's last point equal to its first), so that every dropped point lies within `tol`
+    (per point) of the model-space chord X[a]-X[b] of the kept points around it, and no kept
+    segment is longer than `max_len` in the grid's index space `ix` (so each spans at most one
+    cell, where the grid's error bound holds).
 
-    Decimation by halves: each round tries to drop every other kept point at once (its two
-    neighbours stay), a vectorised test over all of them; rounds go on while any is dropped.
+    Decimation by halves: each round tries to drop every other kept point of every loop at once
+    (its two neighbours stay, and each loop's first and last), one vectorised test over all of
+    them; rounds go on while any is dropped, and no loop falls under min_points + 1 points.
     The same chords for the same points and tolerance: deterministic, no order dependence."""
-    n = len(lp_uv)
-    keep = np.arange(n)
+    keep = np.arange(len(lid))
+    n_loops = int(lid.max()) + 1 if len(lid) else 0
     for _ in range(64):
-        m = len(keep)
-        if m <= min_points + 1:
+        kl = lid[keep]
+        m = np.bincount(kl, minlength=n_loops)
+        first = np.cumsum(m) - m
+        r = np.arange(len(keep)) - first[kl]  # rank of each kept point in its loop
+        mm = m[kl]
+        ci = np.nonzero((r % 2 == 1) & (r + 1 <= mm - 1) & (mm > min_points + 1))[0]  # candidates
+        if not len(ci):
             break
-        # candidates: kept points 1, 3, 5, ... with neighbours 0-2, 2-4, ... (the closing point stays)
-        a_i = keep[0:m - 2:2]
-        c_i = keep[1:m - 1:2]
-        b_i = keep[2:m:2]
-        k = min(len(a_i), len(c_i), len(b_i))
-        a_i, c_i, b_i = a_i[:k], c_i[:k], b_i[:k]
+        a_i, b_i = keep[ci - 1], keep[ci + 1]
         # every original point strictly between a and b belongs to that candidate
         lens = b_i - a_i - 1
-        grp = np.repeat(np.arange(k), lens)
+        grp = np.repeat(np.arange(len(ci)), lens)
         pts = np.repeat(a_i + 1, lens) + (np.arange(lens.sum()) - np.repeat(np.cumsum(lens) - lens, lens))
         d = _chord_dist(X[pts], X[a_i[grp]], X[b_i[grp]])
-        bad = np.zeros(k, bool)
+        bad = np.zeros(len(ci), bool)
         np.logical_or.at(bad, grp, d > tol[pts])
         bad |= np.linalg.norm(ix[b_i] - ix[a_i], axis=1) > max_len
-        drop = c_i[~bad]
+        drop = ci[~bad]
+        # no loop under min_points + 1 points: its first droppable candidates only
+        dl = kl[drop]
+        cnt = np.bincount(dl, minlength=n_loops)
+        rank = np.arange(len(drop)) - (np.cumsum(cnt) - cnt)[dl]
+        drop = drop[rank < m[dl] - min_points - 1]
         if not len(drop):
             break
-        if m - len(drop) < min_points + 1:
-            drop = drop[: max(0, m - min_points - 1)]
-            if not len(drop):
-                break
-        keep = np.setdiff1d(keep, drop, assume_unique=True)
+        mask = np.ones(len(keep), bool)
+        mask[drop] = False
+        keep = keep[mask]
     return keep
 
 
-def view_loops(surface, us, vs, tol_fn) -> list:
-    """The surface's trim loops for one view: segments no longer than one grid cell (index
-    space), then as few points as keep every chord within LOOP_TOL of the view's tolerance
-    (`tol_fn`, model-space points -> tolerance there) of the loop as given."""
-    loops = loops_of(surface) or []
-    out = []
-    for lp in loops:
-        d = lp
-        for _ in range(8):  # uniform in (u, v) is not uniform in index space: split until every step fits
-            d = np.vstack([(d := _densify(d, us, vs, step=1.0)), d[:1]])
-            if np.linalg.norm(np.diff(_to_index_pts(d, us, vs), axis=0), axis=1).max() <= 1.0:
-                break
-        uv = clamp_uv(surface, d)
-        X = surface.evaluate(uv[:, 0], uv[:, 1])
-        ix = np.stack([_to_index(d[:, 0], us), _to_index(d[:, 1], vs)], -1)
-        keep = simplify_loop(d, X, LOOP_TOL * np.asarray(tol_fn(X), dtype=np.float64), ix)
-        out.append(d[keep])
-    return out
+def _view_loops(G: "_Grids", pack, lf: np.ndarray, P: np.ndarray, lid: np.ndarray, tol_fn, domains: np.ndarray):
+    """Every face's trim loops for one view (cyclic, loop ids lid, loop faces lf): segments no
+    longer than one grid cell (index space), then as few points as keep every chord within
+    LOOP_TOL of the view's tolerance (`tol_fn`, model-space points -> tolerance there) of the
+    loop as given.  Returns the kept points (cyclic) and their loop ids."""
+    for _ in range(8):  # uniform in (u, v) is not uniform in index space: split until every step fits
+        ix = G.index(lf[lid], P)
+        L = np.linalg.norm(ix[_cyclic_next(lid)] - ix, axis=1)
+        if not len(L) or L.max() <= 1.0:
+            break
+        P, lid = _resample(P, lid, L, 1.0)
+    else:
+        ix = G.index(lf[lid], P)
+    # closed copies (each loop's first point repeated at its end) for the chord test
+    first = np.r_[True, lid[1:] != lid[:-1]]
+    last = np.r_[lid[1:] != lid[:-1], True]
+    starts = np.nonzero(first)[0]
+    closed = np.insert(np.arange(len(lid)), np.nonzero(last)[0] + 1, starts)
+    clid = lid[closed]
+    f = lf[lid]
+    uv = np.stack([np.clip(P[:, 0], domains[f, 0], domains[f, 1]), np.clip(P[:, 1], domains[f, 2], domains[f, 3])], -1)
+    X = pack.evaluate(f, uv[:, 0], uv[:, 1])
+    tol = LOOP_TOL * np.asarray(tol_fn(X), dtype=np.float64)
+    keep = simplify_loops(clid, X[closed], tol[closed], ix[closed])
+    keep = keep[np.r_[clid[keep][1:] == clid[keep][:-1], False]]  # the closing copies dropped
+    return P[closed[keep]], lid[closed[keep]]
 
 
-def tessellate_trimmed(surface, us, vs, tol_fn=None) -> tuple[np.ndarray, np.ndarray]:
-    """Triangulate the trimmed domain of a surface on the tensor grid (us, vs).
+def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndarray, ef: np.ndarray) -> np.ndarray:
+    """Even-odd inside test of points (N, 2) of faces pf against the polygon edges e0 -> e1 of
+    the same faces (ef), all faces at once: a ray towards +x from every point, crossings counted
+    over the edges in its face and grid row (edges binned by the rows they span)."""
+    inside = np.zeros(len(pts), bool)
+    y0, y1 = e0[:, 1], e1[:, 1]
+    lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+    live = hi > lo  # horizontal edges cross no ray
+    if not len(pts) or not live.any():
+        return inside
+    e0, e1, ef, lo, hi = e0[live], e1[live], ef[live], lo[live], hi[live]
+    r0 = np.floor(lo).astype(np.int64)
+    rows = np.floor(hi).astype(np.int64) - r0 + 1
+    rmax = int(max(np.floor(pts[:, 1]).max(), (r0 + rows).max())) + 2
+    ent = np.repeat(np.arange(len(e0)), rows)
+    row = np.repeat(r0, rows) + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
+    key = ef[ent] * rmax + row
+    order = np.argsort(key, kind="stable")
+    key, ent = key[order], ent[order]
+    pk = pf * rmax + np.floor(pts[:, 1]).astype(np.int64)
+    a = np.searchsorted(key, pk, side="left")
+    cnt = np.searchsorted(key, pk, side="right") - a
+    pi = np.repeat(np.arange(len(pts)), cnt)
+    ei = ent[np.repeat(a, cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)]
+    px, py = pts[pi, 0], pts[pi, 1]
+    x0, yy0, x1, yy1 = e0[ei, 0], e0[ei, 1], e1[ei, 0], e1[ei, 1]
+    hit = (np.minimum(yy0, yy1) <= py) & (py < np.maximum(yy0, yy1))
+    xc = x0 + (py - yy0) * (x1 - x0) / np.where(yy1 != yy0, yy1 - yy0, 1.0)
+    hit &= px < xc
+    return np.bincount(pi[hit], minlength=len(pts)) % 2 == 1
+
+
+def _delaunay_faces(xi: np.ndarray, pf: np.ndarray, faces: np.ndarray) -> np.ndarray:
+    """Delaunay triangles (global indices) of the points of the given faces, all in one Qhull
+    call (the faces lie apart in the index plane); triangles joining two faces dropped.  Should
+    Qhull fail on the union (degenerate input), face by face, a failing face getting none."""
+    sel = np.nonzero(np.isin(pf, faces))[0]
+    try:
+        tri = sel[Delaunay(xi[sel]).simplices] if len(sel) >= 3 else np.zeros((0, 3), np.int64)
+    except Exception:  # noqa: BLE001 - Qhull's errors: collinear or too few points
+        out = [np.zeros((0, 3), np.int64)]
+        for f in faces:
+            s = sel[pf[sel] == f]
+            try:
+                out.append(s[Delaunay(xi[s]).simplices])
+            except Exception:  # noqa: BLE001
+                continue
+        tri = np.concatenate(out)
+    f = pf[tri]
+    return tri[(f[:, 0] == f[:, 1]) & (f[:, 0] == f[:, 2])]
+
+
+def _conforming_delaunay(G: "_Grids", xi, uv, pf, seg, rounds: int = 8):
+    """Delaunay triangles of the index-plane points xi (faces pf) in which every loop segment is
+    an edge: a segment that is not (another loop passes within its diametral circle, closer
+    than the cell the loops are resampled to) is split at its midpoint and its face's
+    triangulation redone, the classic recovery by splitting (Shewchuk 1997), vectorised over
+    segments and faces.  Segments under MIN_SPLIT cells are left as they are: loops that
+    overlap along a line (their points interleaved) could never have both sets of segments as
+    edges.  Returns (triangles, xi, uv, pf) with the split points appended."""
+    active = np.unique(pf)
+    done = []
+    for _ in range(rounds):
+        tri = _delaunay_faces(xi, pf, active)
+        sa = seg[np.isin(pf[seg[:, 0]], active)]
+        n = len(xi)
+        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
+        e.sort(axis=1)
+        ss = np.sort(sa, axis=1)
+        missing = ~np.isin(ss[:, 0] * n + ss[:, 1], e[:, 0] * n + e[:, 1])
+        missing &= np.linalg.norm(xi[sa[:, 0]] - xi[sa[:, 1]], axis=1) > MIN_SPLIT
+        redo = np.unique(pf[sa[missing, 0]])
+        done.append(tri[~np.isin(pf[tri[:, 0]], redo)])
+        if not len(redo):
+            return np.concatenate(done), xi, uv, pf
+        m = sa[missing]
+        mid = 0.5 * (xi[m[:, 0]] + xi[m[:, 1]])
+        mf = pf[m[:, 0]]
+        k = n + np.arange(len(m))
+        is_m = np.zeros(len(seg), bool)
+        is_m[np.nonzero(np.isin(pf[seg[:, 0]], active))[0][missing]] = True
+        seg = np.concatenate([seg[~is_m], np.stack([m[:, 0], k], -1), np.stack([k, m[:, 1]], -1)])
+        xi = np.concatenate([xi, mid])
+        uv = np.concatenate([uv, G.param(mf, mid - G.offset[mf])])
+        pf = np.concatenate([pf, mf])
+        active = redo
+    done.append(_delaunay_faces(xi, pf, active))
+    return np.concatenate(done), xi, uv, pf
+
+
+def tessellate_trimmed_faces(surfaces: list, grids: list, tol_fn=None, pack=None) -> list:
+    """Triangulate the trimmed domains of many surfaces, each on its tensor grid, at once.
 
     Parameters
     ----------
-    surface : NurbsSurface
-        With `trim_loops`.
-    us, vs : ndarray
-        Increasing grid parameters (from the view-dependent density code).
+    surfaces : list of NurbsSurface
+        With `trim_loops` (None: the whole grid).
+    grids : list of (us, vs)
+        Increasing grid parameters per surface (from the view-dependent density code).
     tol_fn : callable, optional
         Model-space points (n, 3) -> the view's tolerance there: the loops are then thinned to
-        it (`view_loops`, vertices at most a cell apart).  None: the loops as given, resampled
-        to a quarter cell.
+        it (vertices at most a cell apart, fewer where straight).  None: the loops as given,
+        resampled to a quarter cell.
+    pack : SurfacePack, optional
+        The surfaces packed for evaluation (made here when not given).
 
     Returns
     -------
-    uv : ndarray (N, 2) float64
-        Vertices: grid vertices inside the domain and the (resampled) loop points.
-    triangles : ndarray (M, 3) int64
-        Counter-clockwise in (u, v), covering the trimmed domain.
+    list of (uv (N, 2) float64, triangles (M, 3) int64), one per surface
+        Vertices: grid vertices inside the domain and the (resampled) loop points; triangles
+        counter-clockwise in (u, v), covering the trimmed domain.
 
     Notes
     -----
     Conforming Delaunay triangulation (Shewchuk 1997, "Delaunay refinement mesh generation",
-    the diametral-circle criterion) in grid-index space; see the module docstring.
+    the diametral-circle criterion) in grid-index space; see the module docstring.  Every step
+    is one vectorised pass over all faces' points: the faces' index planes lie side by side
+    (`_Grids`), so one Qhull call, one k-d tree and one even-odd test serve them all.
     """
-    us = np.asarray(us, dtype=np.float64)
-    vs = np.asarray(vs, dtype=np.float64)
-    loops = loops_of(surface)
-    U, V = np.meshgrid(us, vs, indexing="ij")
-    grid_uv = np.stack([U.ravel(), V.ravel()], -1)
-    if loops is None:
-        loops = []
-    if tol_fn is not None and loops:  # the view's loops: vertices at most a cell apart, fewer where straight
-        bnd = [lp[:-1] for lp in view_loops(surface, us, vs, tol_fn)]
-        loops = [np.vstack([b_, b_[:1]]) for b_ in bnd]
+    from .nurbs.batch import SurfacePack
+
+    F = len(surfaces)
+    if F == 0:
+        return []
+    G = _Grids(grids)
+    domains = np.array([[*s.domain[0], *s.domain[1]] for s in surfaces], np.float64).reshape(F, 4)
+    loops = []
+    for s in surfaces:  # cyclic: a closed loop's repeated last point dropped
+        loops.append([lp[:-1] if len(lp) > 1 and np.all(lp[-1] == lp[0]) else lp for lp in (loops_of(s) or [])])
+    lf = np.array([f for f, ls in enumerate(loops) for _ in ls], np.int64)
+    lens = np.array([len(lp) for ls in loops for lp in ls], np.int64)
+    P = np.concatenate([lp for ls in loops for lp in ls]) if len(lf) else np.zeros((0, 2))
+    lid = np.repeat(np.arange(len(lf)), lens)
+    if len(lf) and tol_fn is not None:  # the view's loops: vertices at most a cell apart, fewer where straight
+        pack = pack if pack is not None else SurfacePack(surfaces)
+        bnd, blid = _view_loops(G, pack, lf, P, lid, tol_fn, domains)
+    elif len(lf):
+        ix = G.index(lf[lid], P)
+        bnd, blid = _resample(P, lid, np.linalg.norm(ix[_cyclic_next(lid)] - ix, axis=1), LOOP_STEP)
     else:
-        bnd = [_densify(lp, us, vs) for lp in loops]
-    bnd_uv = np.concatenate(bnd) if bnd else np.zeros((0, 2))
+        bnd, blid = P, lid
+    bf = lf[blid]
     # loops along the domain edge carry rounding noise (1e-15): snap them onto it, so collinear
     # points stay collinear and no zero-area sliver (which would bulge in 3D) survives
-    for k, g in ((0, us), (1, vs)):
-        eps = 1e-9 * (g[-1] - g[0])
-        x = bnd_uv[:, k]
-        x[np.abs(x - g[0]) < eps] = g[0]
-        x[np.abs(x - g[-1]) < eps] = g[-1]
-    gi = np.stack([_to_index(grid_uv[:, 0], us), _to_index(grid_uv[:, 1], vs)], -1)
-    bi = np.stack([_to_index(bnd_uv[:, 0], us), _to_index(bnd_uv[:, 1], vs)], -1)
-    keep = _even_odd(grid_uv, loops) if loops else np.ones(len(grid_uv), bool)
+    for d in (0, 1):
+        g0, g1 = G.lo(d, bf), G.hi(d, bf)
+        eps = 1e-9 * (g1 - g0)
+        x = bnd[:, d]
+        x[np.abs(x - g0) < eps] = g0[np.abs(x - g0) < eps]
+        x[np.abs(x - g1) < eps] = g1[np.abs(x - g1) < eps]
+    bi = G.index(bf, bnd) + G.offset[bf]
+    bnext = _cyclic_next(blid)
+    # grid vertices: inside the loops, and not within CLEARANCE of them
+    cnt = G.n[:, 0] * G.n[:, 1]
+    gf = np.repeat(np.arange(F), cnt)
+    k = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+    gi_, gj_ = k // G.n[gf, 1], k % G.n[gf, 1]
+    gi = np.stack([gi_, gj_], -1).astype(np.float64) + G.offset[gf]
+    grid_uv = np.stack([G.flat[0][G.start[0][gf] + gi_], G.flat[1][G.start[1][gf] + gj_]], -1)
+    trimmed = np.zeros(F, bool)
+    trimmed[lf] = True
+    keep = ~trimmed[gf]
+    t_idx = np.nonzero(trimmed[gf])[0]
+    keep[t_idx] = _even_odd_faces(gi[t_idx], gf[t_idx], bi, bi[bnext], bf)
     if len(bi):
         # distance to the loops' segments, from points along them 1/8 cell apart (1/16 off at most)
-        near = bi if tol_fn is None else np.concatenate(
-            [_to_index_pts(_densify(np.vstack([b_, b_[:1]]), us, vs, step=0.125), us, vs) for b_ in bnd])
-        clear = CLEARANCE if tol_fn is None else CLEARANCE + 0.0625
-        d, _ = cKDTree(near).query(gi[keep], distance_upper_bound=clear)
+        if tol_fn is None:
+            near, clear = bi, CLEARANCE
+        else:
+            near = _resample(bi, blid, np.linalg.norm(bi[bnext] - bi, axis=1), 0.125)[0]
+            clear = CLEARANCE + 0.0625
         idx = np.nonzero(keep)[0]
+        d, _ = cKDTree(near).query(gi[idx], distance_upper_bound=clear)
         keep[idx[d < clear]] = False
-    uv = np.concatenate([grid_uv[keep], bnd_uv])
-    # grid vertices moved by under 1e-6 cell (a fixed pattern): a regular grid is all cocircular
-    # quadruples, on which Qhull slows down a hundredfold; loops keep 1/2 cell from them
-    gk = gi[keep]
-    j = np.arange(len(gk), dtype=np.float64)
+    gk, gkf = gi[keep], gf[keep]
+    # grid vertices moved by under 1e-6 cell (a fixed pattern per face): a regular grid is all
+    # cocircular quadruples, on which Qhull slows down a hundredfold; loops keep 1/2 cell from them
+    per = np.bincount(gkf, minlength=F)
+    j = (np.arange(len(gk)) - (np.cumsum(per) - per)[gkf]).astype(np.float64)
     gk = gk + 1e-7 * np.stack([np.sin(12.9898 * j), np.sin(78.233 * j)], -1)
-    xi = np.concatenate([gk, bi])
-    # loop segments as index pairs into the boundary points (each densified loop is open, cyclic)
-    n_grid = int(keep.sum())
-    seg = [np.stack([np.arange(len(b_)), (np.arange(len(b_)) + 1) % len(b_)], -1) + o
-           for b_, o in zip(bnd, np.cumsum([0] + [len(b_) for b_ in bnd])[:-1])]
-    seg = (np.concatenate(seg) + n_grid) if seg else np.zeros((0, 2), np.int64)
-    # loops can touch the domain boundary; identical index points would break Qhull
-    xi_r = np.round(xi, 12)
-    _, first, inv = np.unique(xi_r, axis=0, return_index=True, return_inverse=True)
+    # loops can touch each other or the domain's edge: identical loop points would break Qhull
+    _, first, inv = np.unique(np.round(bi, 12), axis=0, return_index=True, return_inverse=True)
     order = np.argsort(first)
     pos = np.empty(len(first), np.int64)
     pos[order] = np.arange(len(first))
-    seg = pos[inv.ravel()[seg]]
-    seg = seg[seg[:, 0] != seg[:, 1]]
     first = first[order]
-    uv, xi = uv[first], xi[first]
-    if len(xi) < 3:
-        return uv, np.zeros((0, 3), np.int64)
-    try:
-        tri, uv, xi = _conforming_delaunay(xi, uv, seg, us, vs)
-    except Exception:  # noqa: BLE001 - collinear/degenerate input: nothing to draw
-        return uv, np.zeros((0, 3), np.int64)
-    cen = xi[tri].mean(axis=1)
-    cen_uv = np.stack([np.interp(cen[:, 0], np.arange(len(us)), us), np.interp(cen[:, 1], np.arange(len(vs)), vs)], -1)
+    n_grid = len(gk)
+    seg = pos[inv.ravel()[np.stack([np.arange(len(bi)), bnext], -1)]] + n_grid if len(bi) else np.zeros((0, 2), np.int64)
+    seg = seg[seg[:, 0] != seg[:, 1]]
+    xi = np.concatenate([gk, bi[first]])
+    uv = np.concatenate([grid_uv[keep], bnd[first]])
+    pf = np.concatenate([gkf, bf[first]])
+    tri, xi, uv, pf = _conforming_delaunay(G, xi, uv, pf, seg)
     a, b, c = xi[tri[:, 0]], xi[tri[:, 1]], xi[tri[:, 2]]
     cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
     # inside by the centroid; drop slivers of (numerically) collinear loop points, whose
     # centroid test means nothing and whose 3D image spans the chord of a curved edge
+    tf = pf[tri[:, 0]]
     ok = np.abs(cross) > 1e-9
-    ok[ok] = _even_odd(cen_uv[ok], loops) if loops else True
-    tri, cross = tri[ok], cross[ok]
+    t_ok = np.nonzero(ok & trimmed[tf])[0]
+    ok[t_ok] = _even_odd_faces((a[t_ok] + b[t_ok] + c[t_ok]) / 3.0, tf[t_ok], bi, bi[bnext], bf)
+    tri, cross, tf = tri[ok], cross[ok], tf[ok]
     tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]  # counter-clockwise in (u, v)
+    # per face: its used vertices in order, its triangles on them
     used = np.zeros(len(uv), bool)
     used[tri.ravel()] = True
-    remap = np.cumsum(used) - 1
-    return uv[used], remap[tri].astype(np.int64)
+    vid = np.nonzero(used)[0]
+    vid = vid[np.argsort(pf[vid], kind="stable")]
+    vcount = np.bincount(pf[vid], minlength=F)
+    vstart = np.cumsum(vcount) - vcount
+    newpos = np.empty(len(uv), np.int64)
+    newpos[vid] = np.arange(len(vid))
+    torder = np.argsort(tf, kind="stable")
+    tri, tf = newpos[tri[torder]] - vstart[tf[torder]][:, None], tf[torder]
+    tcount = np.bincount(tf, minlength=F)
+    uv = uv[vid]
+    vb, tb = np.r_[0, np.cumsum(vcount)], np.r_[0, np.cumsum(tcount)]
+    return [(uv[vb[f]:vb[f + 1]], tri[tb[f]:tb[f + 1]].astype(np.int64)) for f in range(F)]
 
 
-MIN_SPLIT = 1.0 / 32  # loop segments shorter than this (cells) are not split further
+def tessellate_trimmed(surface, us, vs, tol_fn=None) -> tuple[np.ndarray, np.ndarray]:
+    """Triangulate the trimmed domain of one surface on the tensor grid (us, vs): uv (N, 2) and
+    counter-clockwise triangles (M, 3), as `tessellate_trimmed_faces` (which see) for a list."""
+    return tessellate_trimmed_faces([surface], [(np.asarray(us, np.float64), np.asarray(vs, np.float64))], tol_fn)[0]
 
 
-def _conforming_delaunay(xi, uv, seg, us, vs, rounds: int = 8):
-    """Delaunay triangles of the index-space points xi in which every loop segment is an edge:
-    a segment that is not (another loop passes within its diametral circle, closer than the
-    quarter cell the loops are resampled to) is split at its midpoint and the triangulation
-    redone, the classic recovery by splitting (Shewchuk 1997), vectorised over segments.
-    Segments under MIN_SPLIT cells are left as they are: loops that overlap along a line (their
-    points interleaved) could never have both sets of segments as edges."""
-    for _ in range(rounds):
-        tri = Delaunay(xi).simplices
-        if len(seg) == 0:
-            return tri, uv, xi
-        n = len(xi)
-        e = np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]])
-        e.sort(axis=1)
-        codes = np.unique(e[:, 0] * n + e[:, 1])
-        ss = np.sort(seg, axis=1)
-        missing = ~np.isin(ss[:, 0] * n + ss[:, 1], codes)
-        missing &= np.linalg.norm(xi[seg[:, 0]] - xi[seg[:, 1]], axis=1) > MIN_SPLIT
-        if not missing.any():
-            return tri, uv, xi
-        m = seg[missing]
-        mid = 0.5 * (xi[m[:, 0]] + xi[m[:, 1]])
-        mid_uv = np.stack([np.interp(mid[:, 0], np.arange(len(us)), us), np.interp(mid[:, 1], np.arange(len(vs)), vs)],
-                          -1)
-        k = n + np.arange(len(m))
-        seg = np.concatenate([seg[~missing], np.stack([m[:, 0], k], -1), np.stack([k, m[:, 1]], -1)])
-        xi = np.concatenate([xi, mid])
-        uv = np.concatenate([uv, mid_uv])
-    return Delaunay(xi).simplices, uv, xi
+def trimmed_meshes(surfaces: list, grids: list, tol_fn=None) -> list:
+    """`tessellate_trimmed_faces` with the vertices evaluated: per surface (uv clamped to its
+    domain, points (N, 3), unit normals (N, 3), triangles (M, 3)), all surfaces' loops and
+    vertices through one `SurfacePack`."""
+    from .nurbs.batch import SurfacePack
+
+    if not surfaces:
+        return []
+    pack = SurfacePack(surfaces)
+    out = tessellate_trimmed_faces(surfaces, grids, tol_fn, pack)
+    sid = np.repeat(np.arange(len(surfaces)), [len(uv) for uv, _ in out])
+    uv = np.concatenate([uv for uv, _ in out])
+    dom = np.array([[*s.domain[0], *s.domain[1]] for s in surfaces], np.float64)
+    uv = np.stack([np.clip(uv[:, 0], dom[sid, 0], dom[sid, 1]), np.clip(uv[:, 1], dom[sid, 2], dom[sid, 3])], -1)
+    P, N = pack.points_normals(sid, uv[:, 0], uv[:, 1])
+    b = np.r_[0, np.cumsum([len(u) for u, _ in out])]
+    return [(uv[b[f]:b[f + 1]], P[b[f]:b[f + 1]], N[b[f]:b[f + 1]], tri) for f, (_, tri) in enumerate(out)]
 
 
 def clamp_uv(surface, uv: np.ndarray) -> np.ndarray:
@@ -702,7 +901,7 @@ def classify_boundaries(scene, rel_tol: float = 1e-4):
     return out
 
 
-def trim_boundary_curves(scene, crease_angle_deg: float | None = None, tangent: bool = False, kinds: bool = False,
+def trim_boundary_curves(scene, crease_angle: float | None = None, tangent: bool = False, kinds: bool = False,
                          rel_tol: float = 1e-4):
     """Boundary lines from the trim loops of a scene with trimmed surfaces.
 
@@ -714,7 +913,8 @@ def trim_boundary_curves(scene, crease_angle_deg: float | None = None, tangent: 
     Parameters
     ----------
     scene : Scene
-    crease_angle_deg : float, optional
+    crease_angle : float, optional
+        Degrees (default: the scene style's).
     tangent : bool
         Also return tangent joins.
     kinds : bool
@@ -730,7 +930,7 @@ def trim_boundary_curves(scene, crease_angle_deg: float | None = None, tangent: 
     surfaces = scene.surfaces
     if not any(loops_of(s) is not None for s in surfaces):
         return []
-    crease = scene.style.crease_angle_deg if crease_angle_deg is None else float(crease_angle_deg)
+    crease = scene.style.crease_angle if crease_angle is None else float(crease_angle)
     out = []
     for i, lp, shared, angle, other in classify_boundaries(scene, rel_tol):
         boundary = ~shared | ((angle > crease) & (other > i))

@@ -1,0 +1,181 @@
+"""Many NURBS surfaces evaluated at scattered parameters in one vectorised pass.
+
+CAD models are hundreds of faces, each its own surface with its own knots: evaluating them one
+by one costs a few dozen array operations per face whatever its number of points.  `SurfacePack`
+packs the knot vectors and control nets of all surfaces of one degree pair end to end, so that
+the spans of all points are one search, the basis functions one `basis_ders` call (its knot
+indices are global: each span points into its own surface's knots) and the control points one
+gather (Piegl & Tiller A2.1-A2.3, A3.5 and A4.4, as in `NurbsSurface`).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .basis import basis_ders
+from .normals import _cross, _last
+
+
+class SurfacePack:
+    """Surfaces packed for evaluation at scattered points (`derivatives`, `points_normals`).
+
+    Parameters
+    ----------
+    surfaces : list of NurbsSurface
+    """
+
+    def __init__(self, surfaces: list):
+        self.surfaces = list(surfaces)
+        n = len(self.surfaces)
+        deg = np.array([[s.degree_u, s.degree_v] for s in self.surfaces], np.int64).reshape(n, 2)
+        self.group = np.zeros(n, np.int64)  # surface -> its degree pair's group
+        self._groups = []
+        for g, (p, q) in enumerate(np.unique(deg, axis=0)):
+            members = np.nonzero((deg[:, 0] == p) & (deg[:, 1] == q))[0]
+            self.group[members] = g
+            self._groups.append(_Group(int(p), int(q), [self.surfaces[i] for i in members], members, n))
+        self._facts = None
+
+    def _evaluate(self, sid, u, v, order):
+        """(derivatives dict (k, l) -> (3, N), span widths Lu, Lv) of surface sid[i] at (u[i], v[i])."""
+        sid = np.asarray(sid, np.int64)
+        u = np.asarray(u, np.float64)
+        v = np.asarray(v, np.float64)
+        keys = [(k, l) for k in range(order + 1) for l in range(order + 1 - k)]
+        out = {key: np.empty((3, len(u))) for key in keys}
+        Lu, Lv = np.empty(len(u)), np.empty(len(u))
+        g_of = self.group[sid]
+        for g, grp in enumerate(self._groups):
+            idx = np.nonzero(g_of == g)[0] if len(self._groups) > 1 else np.arange(len(u))
+            if not len(idx):
+                continue
+            S, Lu[idx], Lv[idx] = grp.evaluate(grp.local[sid[idx]], u[idx], v[idx], order)
+            for key in keys:
+                out[key][:, idx] = S[key]
+        return out, Lu, Lv
+
+    def derivatives(self, sid, u, v, order: int = 0) -> dict:
+        """Rational derivatives S^(k,l), k + l <= order (0, 1 or 2), of surface sid[i] at
+        (u[i], v[i]): dict (k, l) -> component-first (3, N) arrays."""
+        return self._evaluate(sid, u, v, order)[0]
+
+    def evaluate(self, sid, u, v) -> np.ndarray:
+        """Points (N, 3) of surface sid[i] at (u[i], v[i])."""
+        return _last(self.derivatives(sid, u, v, 0)[0, 0])
+
+    def points_normals(self, sid, u, v) -> tuple[np.ndarray, np.ndarray]:
+        """Points and unit normals (N, 3 each), the normals exactly as `NurbsSurface.normals`
+        gives them: S_u x S_v normalised, and that method itself where it may do more (points
+        on a (nearly) collapsed boundary row, points whose cross product is suspect by its
+        scale-free test, every point of a surface with an artefact row next to a boundary)."""
+        sid = np.asarray(sid, np.int64)
+        u = np.asarray(u, np.float64)
+        v = np.asarray(v, np.float64)
+        S, Lu, Lv = self._evaluate(sid, u, v, 1)
+        n = _cross(S[1, 0], S[0, 1])
+        nn2 = n[0] * n[0] + n[1] * n[1] + n[2] * n[2]
+        su2 = (S[1, 0] * S[1, 0]).sum(axis=0) * (Lu * Lu)
+        sv2 = (S[0, 1] * S[0, 1]).sum(axis=0) * (Lv * Lv)
+        s2 = su2 + sv2
+        exact = ~(nn2 * (Lu * Lu) * (Lv * Lv) > 1e-16 * s2 * s2)
+        deg, near, dom = self._boundary_facts()
+        d, du, dv = deg[sid], dom[sid, 1] - dom[sid, 0], dom[sid, 3] - dom[sid, 2]
+        exact |= near[sid]
+        exact |= d[:, 0] & (u <= dom[sid, 0] + 1e-12 * du)
+        exact |= d[:, 1] & (u >= dom[sid, 1] - 1e-12 * du)
+        exact |= d[:, 2] & (v <= dom[sid, 2] + 1e-12 * dv)
+        exact |= d[:, 3] & (v >= dom[sid, 3] - 1e-12 * dv)
+        ok = ~exact
+        n[:, ok] *= 1.0 / np.sqrt(nn2[ok])
+        N = _last(n)
+        if exact.any():  # per point, so the points of one surface can go on their own
+            idx = np.nonzero(exact)[0]
+            idx = idx[np.argsort(sid[idx], kind="stable")]
+            for part in np.split(idx, np.flatnonzero(np.diff(sid[idx])) + 1):
+                N[part] = self.surfaces[int(sid[part[0]])].normals(u[part], v[part])
+        return _last(S[0, 0]), N
+
+    def _boundary_facts(self):
+        """Per surface: its (nearly) collapsed boundary rows (n, 4), whether one is an artefact
+        row (n,), and its domain (n, 4) = u0, u1, v0, v1."""
+        if self._facts is None:
+            deg = np.array([s._degenerate_boundaries() for s in self.surfaces], bool).reshape(-1, 4)
+            near = np.array([any(s._near_collapsed) for s in self.surfaces], bool)
+            dom = np.array([[*s.domain[0], *s.domain[1]] for s in self.surfaces], np.float64).reshape(-1, 4)
+            self._facts = (deg, near, dom)
+        return self._facts
+
+
+class _Knots:
+    """The knot vectors of one direction of many surfaces (one degree), end to end, and a
+    search key per knot that orders them surface by surface: 2 j + (t - t0_j) / (t1_j - t0_j)."""
+
+    def __init__(self, knots: list, degree: int, n_ctrl: np.ndarray):
+        self.p = degree
+        self.flat = np.concatenate(knots)
+        lens = np.array([len(k) for k in knots], np.int64)
+        self.start = np.r_[0, np.cumsum(lens)[:-1]]
+        self.lo = self.flat[self.start + degree]  # domain start and end per surface
+        self.hi = self.flat[self.start + n_ctrl]
+        self.n_ctrl = n_ctrl
+        # only the domain's knots (degree .. n_ctrl) are searched
+        cnt = n_ctrl - degree + 1
+        j = np.repeat(np.arange(len(knots)), cnt)
+        sel = np.repeat(self.start + degree, cnt) + np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
+        self.key = 2.0 * j + (self.flat[sel] - self.lo[j]) / (self.hi[j] - self.lo[j])
+        self.sel = sel
+
+    def spans(self, j: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """Global knot index k of each t on surface j with flat[k] <= t < flat[k + 1] (P&T A2.1:
+        the last non-empty span at and beyond the domain's end, the first before its start)."""
+        lo, hi = self.lo[j], self.hi[j]
+        key = 2.0 * j + np.clip((t - lo) / (hi - lo), 0.0, 1.0)
+        k = self.sel[np.clip(np.searchsorted(self.key, key, side="right") - 1, 0, len(self.sel) - 1)]
+        first = self.start[j] + self.p
+        last = self.start[j] + self.n_ctrl[j] - 1
+        k = np.minimum(np.maximum(k, first), last)
+        for _ in range(self.p + 2):  # the key's rounding: at most a knot's multiplicity off
+            up = (k < last) & (self.flat[np.minimum(k + 1, len(self.flat) - 1)] <= t)
+            down = (k > first) & (self.flat[k] > t)
+            if not (up.any() or down.any()):
+                break
+            k = k + up - down
+        return k
+
+
+class _Group:
+    """Surfaces of one degree pair (p, q): knots and homogeneous control points end to end."""
+
+    def __init__(self, p: int, q: int, surfaces: list, members: np.ndarray, n_all: int):
+        self.p, self.q = p, q
+        self.local = np.full(n_all, -1, np.int64)
+        self.local[members] = np.arange(len(members))
+        shape = np.array([s.shape for s in surfaces], np.int64)
+        self.nv = shape[:, 1]
+        self.ku = _Knots([s.knots_u for s in surfaces], p, shape[:, 0])
+        self.kv = _Knots([s.knots_v for s in surfaces], q, shape[:, 1])
+        self.Pw = np.concatenate([s._Pw_cf.reshape(4, -1) for s in surfaces], axis=1)  # (4, sum nu nv)
+        self.base = np.r_[0, np.cumsum(shape[:, 0] * shape[:, 1])[:-1]]
+
+    def evaluate(self, j, u, v, order):
+        """(rational derivatives up to `order`, span widths Lu, Lv) at (u, v) of local surfaces j."""
+        p, q = self.p, self.q
+        su = self.ku.spans(j, u)
+        sv = self.kv.spans(j, v)
+        Du = basis_ders(self.ku.flat, p, su, u, order)  # (k, a, N)
+        Dv = basis_ders(self.kv.flat, q, sv, v, order)
+        iu = (su - self.ku.start[j] - p)[:, None] + np.arange(p + 1)[None, :]  # local control rows
+        iv = (sv - self.kv.start[j] - q)[:, None] + np.arange(q + 1)[None, :]
+        flat = (self.base[j][:, None] + iu * self.nv[j][:, None])[:, :, None] + iv[:, None, :]
+        G = self.Pw[:, flat]  # (4, N, p+1, q+1)
+        A = {}
+        for k in range(order + 1):
+            T = np.einsum("an,cnab->cnb", Du[k], G)
+            for l in range(order + 1 - k):
+                A[k, l] = np.einsum("bn,cnb->cn", Dv[l], T)
+        from .surface import NurbsSurface
+
+        return (NurbsSurface._rational(A, order), self.ku.flat[su + 1] - self.ku.flat[su],
+                self.kv.flat[sv + 1] - self.kv.flat[sv])
+
+
+__all__ = ["SurfacePack"]
