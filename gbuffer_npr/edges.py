@@ -281,7 +281,10 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
         c_m, c_q = (sh(npd, -1) * n0).sum(-1), (n1 * sh(npd, 2)).sum(-1)
         spread = fm & f2 & (c_pq >= np.float32(2) * c_m * c_m - np.float32(1)) & (
             c_pq >= np.float32(2) * c_q * c_q - np.float32(1))
-        kinds = ((disc & ~grazing) * BIT_CONTOUR | (crease & ~spread) * BIT_CREASE | part * BIT_PART).astype(np.uint8)
+        # a turn past 90 degrees next to a pixel seen edge-on is the two-sided normal flipping
+        flipped = (np.minimum(sh(g2p, 0), sh(g2p, 1)) < np.float32(0.01)) & (c_pq < 0)
+        kinds = ((disc & ~grazing) * BIT_CONTOUR | (crease & ~spread & ~flipped) * BIT_CREASE
+                 | part * BIT_PART).astype(np.uint8)
         tq = (np.floor(t * np.float32(255) + np.float32(0.5)) / np.float32(255)).astype(np.float32)
         name = "h" if axis == 1 else "v"
         full_t = np.full((H, W), np.nan, np.float32)

@@ -133,6 +133,9 @@ uvec2 pair_bits(Px m, Px p, Px q, Px q2, bool valid, vec2 axis, out uint cross) 
         float c = dot(p.n, q.n), cm = dot(m.n, p.n), cq = dot(q.n, q2.n);
         if (c >= 2.0 * cm * cm - 1.0 && c >= 2.0 * cq * cq - 1.0) kinds &= ~2u;
     }
+    // a turn past 90 degrees next to a pixel seen edge-on (g < 0.1) is the two-sided normal
+    // flipping toward the eye across a grazing surface, not a crease: no stroke
+    if ((kinds & 2u) != 0u && min(p.g2, q.g2) < 0.01 && dot(p.n, q.n) < 0.0) kinds &= ~2u;
     cross = (valid && kinds != 0u) ? (uint(t * 255.0 + 0.5) | (kinds << 8)) : 0u;
     return valid ? bits : uvec2(0u);
 }

@@ -474,3 +474,7 @@ def test_hard_curvature_is_no_crease_stroke():
     assert not np.any(rolled.crossings["kinds_h"] & 2)
     creased = edges(np.where(np.arange(W) < 6, -45.0, 45.0))
     assert creased.crease.any() and np.any(creased.crossings["kinds_h"] & 2)
+    # a surface seen edge-on (n . v = 0.05) whose normal, turned toward the eye, flips across a
+    # pixel: a crease in the mask, no stroke
+    flip = edges([-60, -70, -80, -87, 87, 80, 70, 60, 60, 60, 60, 60])
+    assert flip.crease[:, 3].any() and not np.any(flip.crossings["kinds_h"][:, 3] & 2)
