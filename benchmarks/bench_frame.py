@@ -57,13 +57,13 @@ def bench(ctx, scene, size, repeat):
         rows["tessellation"].append(timed(lambda: tessellate(scene, cam, size))[0])
     r.prepare(scene, cam, size)
     r.draw_gbuffer()  # warm-up: upload, shader compile, target allocation
-    r.draw_edges(scene.style.crease_angle_deg)
+    r.draw_edges(scene.style.crease_angle)
     r.draw_composite()
     r.read_image()
     ctx.finish()
     for _ in range(repeat):
         g = timed(r.draw_gbuffer, ctx.finish)[0]
-        e = timed(lambda: r.draw_edges(scene.style.crease_angle_deg), ctx.finish)[0]
+        e = timed(lambda: r.draw_edges(scene.style.crease_angle), ctx.finish)[0]
         c = timed(r.draw_composite, ctx.finish)[0]
         rows["gbuffer"].append(g)
         rows["edges_gpu"].append(e)
@@ -71,7 +71,7 @@ def bench(ctx, scene, size, repeat):
         r.draw_frame(scene, cam, size)
         rows["readback"].append(timed(r.read_image)[0])
         gb = r.read_gbuffer()
-        rows["edges_cpu"].append(timed(lambda gb=gb: detect_edges(gb, crease_angle=scene.style.crease_angle_deg))[0])
+        rows["edges_cpu"].append(timed(lambda gb=gb: detect_edges(gb, crease_angle=scene.style.crease_angle))[0])
     for _ in range(3 * repeat):
         rows["frame"].append(timed(lambda: r.draw_frame(scene, cam, size), ctx.finish)[0])
     n_tri = r.entry.mesh.n_triangles

@@ -88,7 +88,7 @@ def offscreen_run(size, frames, orbit, pixel_lines=False):
         r.draw_gbuffer(fitted, size)  # the same passes one by one, for where the time goes
         ctx.finish()
         t2 = time.perf_counter()
-        r.draw_edges(style.crease_angle_deg, subpixel=style.subpixel_lines)
+        r.draw_edges(style.crease_angle, subpixel=style.subpixel_lines)
         ctx.finish()
         t3 = time.perf_counter()
         r.draw_composite(style)

@@ -90,12 +90,12 @@ class Suite:
 
                 def gpu():
                     r.draw_gbuffer()
-                    r.draw_edges(style.crease_angle_deg)
+                    r.draw_edges(style.crease_angle)
                     ctx.finish()
 
                 def cpu():
                     r.draw_gbuffer()
-                    return detect_edges(r.read_gbuffer(), crease_angle=style.crease_angle_deg)
+                    return detect_edges(r.read_gbuffer(), crease_angle=style.crease_angle)
 
                 def frame(cam=cam, size=size):
                     r.draw_frame(m.scene, cam, size, style=style)
@@ -118,7 +118,7 @@ class Suite:
                                                                 style if name == "frame" else pixel_style))
                     if name in ("gpu", "frame", "frame_px"):
                         r.draw_gbuffer()
-                        r.draw_edges(style.crease_angle_deg)
+                        r.draw_edges(style.crease_angle)
                         out = EdgeMaps.from_bits(r.read_edge_bits()).lines
                     elif name == "cpu":
                         out = out.lines
@@ -177,7 +177,7 @@ class Suite:
 
                 def gpu():
                     r.draw_gbuffer()
-                    r.draw_edges(m.scene.style.crease_angle_deg)
+                    r.draw_edges(m.scene.style.crease_angle)
                     ctx.finish()
 
                 s, _ = measure(gpu, self.plan.repeats, self.plan.budget_s / len(m.views))

@@ -133,11 +133,13 @@ def _parse_views(views, where: str) -> list:
 
 
 def _parse_style(style, where: str) -> dict:
-    """The style fields as given (checked as a scene file's "style")."""
+    """The style fields as given, under their Style names (checked as a scene file's "style")."""
     from .loaders.json_scene import parse_style
+    from .scene import style_fields
 
     if not isinstance(style, dict):
         raise InputError(f"{where}: style must be an object of gbuffer_npr.Style fields")
+    style = style_fields(style, f"{where}: style")
     parse_style(style, f"{where}: style")
     return {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in sorted(style.items())}
 
@@ -485,7 +487,7 @@ def _render_job(job: dict, row: dict, stage, mark_gl) -> list:
         em = None
         if any(o in outputs for o in ("svg", "edges", "check")):
             r.draw_gbuffer(cam, size)
-            r.draw_edges(style.crease_angle_deg, subpixel=False)
+            r.draw_edges(style.crease_angle, subpixel=False)
             em = EdgeMaps.from_bits(r.read_edge_bits())
             em.crossings = r.read_crossings()
             if "svg" in outputs:
@@ -504,7 +506,7 @@ def _render_job(job: dict, row: dict, stage, mark_gl) -> list:
     if "check" in outputs:
         from .compare import check
 
-        res = check(scene, cam, size, tol=CHECK_TOL_PX, crease_angle=style.crease_angle_deg, tol_px=job["tol_px"],
+        res = check(scene, cam, size, tol=CHECK_TOL_PX, crease_angle=style.crease_angle, tol_px=job["tol_px"],
                     edges=em, ctx=ctx)
         row["f1"] = "" if res.get("f1") is None else round(float(res["f1"]), 6)
         blobs["check"] = (json.dumps(res, separators=(",", ":")) + "\n").encode()

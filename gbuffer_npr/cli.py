@@ -329,7 +329,7 @@ def style_from_args(scene, args):
 
         kw["line_width"] = args.line_width / LINE_WIDTH_ROWS
     if getattr(args, "crease_angle", None) is not None:
-        kw["crease_angle_deg"] = args.crease_angle
+        kw["crease_angle"] = args.crease_angle
     if getattr(args, "lines", None) is not None:
         kw["lines"] = tuple(x for x in args.lines.split(",") if x)
     if getattr(args, "white_interior", False):
@@ -366,7 +366,7 @@ def gl_context(args):
 
 def _crease_angle(args, scene) -> float:
     """--crease-angle, else the scene style's."""
-    return args.crease_angle if args.crease_angle is not None else scene.style.crease_angle_deg
+    return args.crease_angle if args.crease_angle is not None else scene.style.crease_angle
 
 
 # ---------------------------------------------------------------------------- commands

@@ -280,7 +280,7 @@ def score_strokes(scene, camera, size, curves, crease_angle: float = 40.0, tol_p
     from .render import Renderer
     from .strokes import stroke_figures
 
-    st = replace(scene.style, shading="none", line_weights="one", highlights=False, crease_angle_deg=crease_angle)
+    st = replace(scene.style, shading="none", line_weights="one", highlights=False, crease_angle=crease_angle)
     parts = [replace(p, material=replace(p.material, type="matte", color=(1.0, 1.0, 1.0))) for p in scene.parts]
     drawing = replace(scene, parts=parts, background=(1.0, 1.0, 1.0), style=st)
     if renderer is not None:

@@ -59,6 +59,8 @@ class Style:
     shading: 'gooch' | 'metal-only' is per material; 'phong', 'diffuse', 'none' are baselines.
     line_weights: 'two' (heavy outer / thin interior, the default), 'one', 'depth'.
     line_width: the heavy line width as a fraction of the image height.
+    crease_angle: degrees; normals further apart than this across a line make a crease (the same
+    name and unit as ``--crease-angle`` and the API's ``crease_angle``).
     """
 
     shading: str = "gooch"
@@ -71,7 +73,7 @@ class Style:
     line_weights: str = "two"
     line_width: float = 3.0 / 1024
     thin_ratio: float = 0.5
-    crease_angle_deg: float = 40.0
+    crease_angle: float = 40.0
     lines: tuple = ("contour", "crease", "part")
     white_interior: bool = False
     metal_seed: int = 7
@@ -83,12 +85,12 @@ class Style:
         if self.line_weights not in ("one", "two", "depth"):
             raise InputError(f"style line_weights must be 'one', 'two' or 'depth', got {self.line_weights!r}")
         for name in ("gooch_b", "gooch_y", "gooch_alpha", "gooch_beta", "shininess", "line_width", "thin_ratio",
-                     "crease_angle_deg"):
+                     "crease_angle"):
             val = getattr(self, name)
             if isinstance(val, bool) or not isinstance(val, (int, float)) or not np.isfinite(val) or val < 0:
                 raise InputError(f"style {name} must be a finite number >= 0, got {val!r}")
-        if not 0 < self.crease_angle_deg < 180:
-            raise InputError(f"style crease_angle_deg must be in (0, 180), got {self.crease_angle_deg!r}")
+        if not 0 < self.crease_angle < 180:
+            raise InputError(f"style crease_angle must be in (0, 180) degrees, got {self.crease_angle!r}")
         lines = tuple(self.lines)
         for k in lines:
             if k not in ("contour", "crease", "part"):
@@ -98,6 +100,24 @@ class Style:
     @classmethod
     def keys(cls) -> set:
         return {f.name for f in fields(cls)}
+
+
+#: other keys a scene file's or a batch manifest's "style" object accepts for Style fields, read as
+#: the field (docs/contract.md section 1)
+STYLE_ALIASES = {"crease_angle_deg": "crease_angle"}
+
+
+def style_fields(style: dict, where: str = "style") -> dict:
+    """A "style" object with every key under its Style field name (`STYLE_ALIASES`); a field
+    given under two names is an InputError."""
+    out = {}
+    for k, v in style.items():
+        name = STYLE_ALIASES.get(k, k)
+        if name in out:
+            both = " and ".join(repr(x) for x in style if STYLE_ALIASES.get(x, x) == name)
+            raise InputError(f"{where}: {both} name the same field; give one")
+        out[name] = v
+    return out
 
 
 def line_widths(style: Style, height: int) -> tuple[np.ndarray, np.ndarray]:

@@ -82,6 +82,12 @@ def test_manifest_lines_expand_to_jobs(tmp_path):
     assert jobs[2]["view_spec"] == "orbit:3:1" and jobs[4]["view_spec"]["eye"] == [1, 2, 3]
 
 
+def test_manifest_style_takes_the_crease_angle_under_both_names(tmp_path):
+    man = _manifest(tmp_path, [{"scene": "a.bpt", "style": {"crease_angle_deg": 30}},
+                               {"scene": "b.bpt", "style": {"crease_angle": 30}}])
+    assert [j["style"] for j in batch.parse_manifest(man)] == [{"crease_angle": 30}] * 2
+
+
 @pytest.mark.parametrize("line, says", [
     ("{not json", "not JSON"),
     ('["a list"]', "JSON object"),

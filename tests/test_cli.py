@@ -90,6 +90,20 @@ def test_minus_value_after_a_space_reaches_the_validator(run, tmp_path, argv, ne
     assert not out.exists()
 
 
+def test_crease_angle_option_is_the_style_field_in_degrees():
+    from dataclasses import replace
+
+    scene = npr.load_scene(SPHERE)
+    scene = replace(scene, style=replace(scene.style, crease_angle=33.0))
+    args = cli.build_parser().parse_args(["render", SPHERE, "--crease-angle", "25"])
+    assert cli.style_from_args(scene, args).style.crease_angle == 25.0
+    for command in ("edges", "silhouettes", "check"):
+        args = cli.build_parser().parse_args([command, SPHERE])
+        assert cli._crease_angle(args, scene) == 33.0  # the scene style's
+        args = cli.build_parser().parse_args([command, SPHERE, "--crease-angle", "25"])
+        assert cli._crease_angle(args, scene) == 25.0
+
+
 # ---------------------------------------------------------------------------- messages
 def test_usage_errors_name_the_program_once(run):
     rc, _, err = run("render", SPHERE, "--size", "0x3")

@@ -40,7 +40,7 @@ def _seed_files() -> dict:
                      "floor": [plane((-3, -3, -1.5), (6, 0, 0), (0, 6, 0), degree=2)]},
                     camera={"projection": "perspective", "eye": [4, 3, 2], "target": [0, 0, 0],
                             "up": [0, 0, 1], "fov_y_deg": 35})
-    doc["style"] = {"shading": "gooch", "line_weights": "two", "crease_angle_deg": 40, "lines": ["contour"]}
+    doc["style"] = {"shading": "gooch", "line_weights": "two", "crease_angle": 40, "lines": ["contour"]}
     ortho = scene_doc({"ball": [sphere(radius=2)]},
                       camera={"projection": "orthographic", "eye": [0, -5, 0], "target": [0, 0, 0],
                               "up": [0, 0, 1], "ortho_height": 5, "near": 0.5, "far": 20})

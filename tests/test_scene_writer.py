@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from gbuffer_npr.camera import Camera
+from gbuffer_npr.errors import InputError
 from gbuffer_npr.loaders import load_default_scene, load_scene
 from gbuffer_npr.loaders.json_scene import parse_scene
 from gbuffer_npr.loaders.scene_writer import scene_to_document
@@ -80,3 +81,18 @@ def test_orthographic_camera_world_light_and_style_round_trip():
     assert back.camera == cam and back.style == style
     assert_same_light(back.light, light)
     assert back.background == (0.9, 0.9, 0.8)
+
+
+def test_crease_angle_is_written_as_crease_angle_and_read_under_both_names():
+    scene = load_default_scene()
+    style = replace(scene.style, crease_angle=25.0)
+    doc, back = round_trip(scene, style=style)
+    assert doc["style"]["crease_angle"] == 25.0 and "crease_angle_deg" not in doc["style"]
+    assert back.style.crease_angle == 25.0
+    old = dict(doc["style"])
+    old["crease_angle_deg"] = old.pop("crease_angle")
+    assert parse_scene({**doc, "style": old}, "old.json").style == style
+    with pytest.raises(InputError, match="'crease_angle' and 'crease_angle_deg' name the same field"):
+        parse_scene({**doc, "style": {**doc["style"], "crease_angle_deg": 25.0}}, "both.json")
+    with pytest.raises(InputError, match=r"both.json, style: style crease_angle must be in \(0, 180\) degrees"):
+        parse_scene({**doc, "style": {"crease_angle_deg": 180}}, "both.json")

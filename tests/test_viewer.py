@@ -128,7 +128,7 @@ def test_orbit_lines_coherent_frame_to_frame(orbit_run):
 @needs_xvfb
 def test_scripted_keys_toggle_lines_and_escape_exits_cleanly(tmp_path):
     # the interactive loop (no --frames): keys at frames 1..3, then escape closes the window
-    p = run_view(tmp_path, "--line-width", str(LINE_WIDTH), "--keys", "1:l,2:l,2:m,2:v,3:escape",
+    p = run_view(tmp_path, "--line-width", str(LINE_WIDTH), "--keys", "1:l,2:l,2:m,2:v,3:.,3:v,3:escape",
                  "--view-file", str(tmp_path / "view.json"),
                  "--screenshot", str(tmp_path / "k_{frame}.png"), "--stats", str(tmp_path / "stats.json"))
     assert p.returncode == 0, p.stderr
@@ -142,6 +142,9 @@ def test_scripted_keys_toggle_lines_and_escape_exits_cleanly(tmp_path):
     # m switched to "move viewpoint": the light is now fixed in the scene, pointing where it did
     saved = load_scene(str(tmp_path / "view.json"))
     assert saved.light.space == "world"
+    # . raised the crease angle 5 degrees, saved (the second v) under the Style field's name
+    assert saved.style.crease_angle == load_default_scene().style.crease_angle + 5.0
+    assert "crease_angle" in json.loads((tmp_path / "view.json").read_text())["style"]
     np.testing.assert_allclose(saved.light.view_direction(saved.camera), np.array([1.0, 1.0, 0.0]) / np.sqrt(2),
                                atol=1e-12)
     # with lines off the window shows what `render --lines ''` shows

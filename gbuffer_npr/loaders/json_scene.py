@@ -9,7 +9,7 @@ import numpy as np
 from ..camera import Camera
 from ..errors import InputError
 from ..nurbs.surface import MAX_MAGNITUDE
-from ..scene import Light, Material, Part, Scene, Style
+from ..scene import Light, Material, Part, Scene, Style, style_fields
 from .common import make_surface
 
 TOP_KEYS = {"format", "version", "camera", "light", "background", "parts", "style"}
@@ -101,6 +101,7 @@ def parse_camera(c, where) -> Camera:
 
 
 def parse_style(s, where) -> Style:
+    s = style_fields(s, where) if isinstance(s, dict) else s
     _keys(s, Style.keys(), where)
     kw = {}
     for k, v in s.items():

@@ -269,7 +269,7 @@ def _trim_boundary_lines(scene, camera, size, crease_angle: float, seg_px: float
 
     surfaces = scene.surfaces
     out = []
-    for i, run, closed in trim_boundary_curves(scene, crease_angle_deg=crease_angle):
+    for i, run, closed in trim_boundary_curves(scene, crease_angle=crease_angle):
         s = surfaces[i]
         uv = clamp_uv(s, np.asarray(run, float))
         px = camera.project(s.evaluate(uv[:, 0], uv[:, 1]), size)

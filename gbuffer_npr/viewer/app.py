@@ -273,8 +273,8 @@ class Viewer:
             px = sty.line_width * LINE_WIDTH_ROWS + (0.5 if name == "]" else -0.5)  # the CLI's unit
             self.set_style(line_width=max(px, 0.5) / LINE_WIDTH_ROWS)
         elif name in (",", "."):
-            a = sty.crease_angle_deg + (5.0 if name == "." else -5.0)
-            self.set_style(crease_angle_deg=float(np.clip(a, 5.0, 175.0)))
+            a = sty.crease_angle + (5.0 if name == "." else -5.0)
+            self.set_style(crease_angle=float(np.clip(a, 5.0, 175.0)))
         elif name == "c":
             st.shading = SHADINGS[(SHADINGS.index(st.shading) + 1) % len(SHADINGS)]
             self.say(f"shading: {SHADING_LABELS[SHADINGS.index(st.shading)]}")
@@ -366,7 +366,7 @@ class Viewer:
             st.overlay = False
             self.say(f"geometric lines unavailable ({e})")
             return False
-        key = (cam, tuple(size), st.style.crease_angle_deg)
+        key = (cam, tuple(size), st.style.crease_angle)
         changed = False
         f = self._overlay_future
         if f is not None and (block or f.done()):

@@ -94,9 +94,9 @@ class _Panel:
         ch, w = imgui.slider_float("width px@1024", float(sty.line_width * LINE_WIDTH_ROWS), 0.5, 8.0, "%.1f")
         if ch:
             v.set_style(line_width=w / LINE_WIDTH_ROWS)
-        ch, a = imgui.slider_float("crease deg", float(sty.crease_angle_deg), 5.0, 175.0, "%.0f")
+        ch, a = imgui.slider_float("crease angle deg", float(sty.crease_angle), 5.0, 175.0, "%.0f")
         if ch:
-            v.set_style(crease_angle_deg=a)
+            v.set_style(crease_angle=a)
         ch, wi = imgui.checkbox("white interior lines", sty.white_interior)
         if ch:
             v.set_style(white_interior=wi)
