@@ -327,7 +327,6 @@ class Renderer:
         self._pieces_ready = None
         if self.entry is None or self.scene is None or self.entry.mesh.n_triangles == 0:
             return
-        ctx = self.ctx
         W, H = self.size
         cam = self.camera
         bufs = self.gpass.upload(self.entry.mesh, cam)
@@ -338,13 +337,12 @@ class Renderer:
         for unit, b in ((0, bufs.buffers[0]), (1, bufs.buffers[1]), (2, bufs.buffers[3]), (3, bufs.ibo),
                         (4, self._pieces), (5, self._pieces_count)):
             b.bind_to_storage_buffer(unit)
-        groups = (nt + 63) // 64
+        groups = (nt + 127) // 128  # contours.comp's local size
         gx = min(groups, 65535)
         self._set(comp, {"u_size": (W, H), "u_ortho": bool(cam.is_ortho), "u_focal": float(cam.focal_px(H)),
-                         "u_n_triangles": nt, "u_row": gx * 64, "u_near": float(cam.near or 0.0),
+                         "u_n_triangles": nt, "u_row": gx * 128, "u_near": float(cam.near or 0.0),
                          "u_capacity": nb + nt})
-        comp.run(gx, (groups + gx - 1) // gx)
-        ctx.memory_barrier()  # the pieces and the dispatch size
+        comp.run(gx, (groups + gx - 1) // gx)  # the edge pass's barrier orders its writes before pieces.comp
         self._pieces_ready = (self.entry, cam, self.size, nb)
 
     def _pieces_pass(self) -> None:
@@ -643,7 +641,7 @@ class Renderer:
         self._clear_output(scene.background if background is None else background)
         prog = self._edge_program(style.subpixel_lines, tone)
         self._tone_uniforms(prog, style, lv)  # the G-buffer is bound by the edge pass
-        self._edge_pass(prog, style.crease_angle, DEPTH_JUMP_PX,
+        self._edge_pass(prog, style.crease_angle_deg, DEPTH_JUMP_PX,
                         tile_reach(line_radius(line_widths(style, self.size[1])[0], style), style), fbo=self._out_fbo)
         self._finish_lines(style, framebuffer)
 
@@ -780,6 +778,7 @@ class Renderer:
         self._programs.release()
         self.gpass.release()
         self._mesh = None
+        self._pieces_entry = self._pieces_ready = None
         self._tables_key = self._out_key = self._cull_key = None
         self._tiles_radius = -1
 
@@ -828,7 +827,7 @@ class Renderer:
         if gbuffer:
             gb = self.gpass.read()
         if edges:
-            self.draw_edges(style.crease_angle if crease_angle is None else crease_angle, subpixel=subpixel)
+            self.draw_edges(style.crease_angle_deg if crease_angle is None else crease_angle, subpixel=subpixel)
             em = EdgeMaps.from_bits(self.read_edge_bits())
             em.crossings = self.read_crossings()
         if image:

@@ -6,7 +6,7 @@
 // interpolated normal (shaders/gbuffer_packed.frag), make one piece.  Positions and normals are
 // the G-buffer pass's view-space vertex buffers.  gbuffer_npr/mesh_edges.py contour_segments is
 // the numpy mirror.
-layout(local_size_x = 64) in;
+layout(local_size_x = 128) in;
 uniform ivec2 u_size;
 uniform bool u_ortho;
 uniform float u_focal;

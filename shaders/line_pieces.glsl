@@ -20,10 +20,12 @@ bool refine_pair(ivec2 x, ivec2 dir, float t, float zs, uint part) {
     bool horizontal = dir.x != 0;
     uint code = horizontal ? imageLoad(u_cross_h, x).r : imageLoad(u_cross_v, x).r;
     if ((code >> 11) != u_pass || ((code >> 8) & 1u) == 0u) return false;
-    float zp = fg_depth(x), zq = fg_depth(x + dir);
+    uint ip = part_at(x), iq = part_at(x + dir);
+    if (ip != part && iq != part) return false;
+    float zp = ip != 0u ? depth_at(x) : 1.0 / 0.0, zq = iq != 0u ? depth_at(x + dir) : 1.0 / 0.0;
     bool p_near = zp <= zq;
-    ivec2 near = p_near ? x : x + dir, inner = p_near ? x - dir : x + 2 * dir;
-    if (part_at(near) != part) return false;
+    if ((p_near ? ip : iq) != part) return false;
+    ivec2 inner = p_near ? x - dir : x + 2 * dir;
     float zn = min(zp, zq), zf = max(zp, zq), zi = inside(inner) ? fg_depth(inner) : 1.0 / 0.0;
     // the piece belongs to the nearer pixel: within four times the near surface's depth step per
     // pixel plus four pixel footprints (a surface turning away at its silhouette steepens within
