@@ -292,8 +292,10 @@ def score_strokes(scene, camera, size, curves, crease_angle: float = 40.0, tol_p
     width = float(st.line_width) * size[1]
     res = stroke_figures(dark, visible_runs(curves), width)
     res["width_px"] = width
-    res["by_kind"] = {k: stroke_figures(dark, visible_runs(curves, (k,)), width) for k in
-                      sorted({c.kind for c in curves})}
+    kinds = sorted({c.kind for c in curves})
+    res["by_kind"] = {k: stroke_figures(dark, visible_runs(curves, (k,)), width,
+                                        others=visible_runs(curves, tuple(o for o in kinds if o != k)))
+                      for k in kinds}
     for row in res["by_kind"].values():
         row["stray_share"] = None  # ink away from one kind's lines may belong to another's
     return res

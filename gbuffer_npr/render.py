@@ -641,7 +641,7 @@ class Renderer:
         self._clear_output(scene.background if background is None else background)
         prog = self._edge_program(style.subpixel_lines, tone)
         self._tone_uniforms(prog, style, lv)  # the G-buffer is bound by the edge pass
-        self._edge_pass(prog, style.crease_angle_deg, DEPTH_JUMP_PX,
+        self._edge_pass(prog, style.crease_angle, DEPTH_JUMP_PX,
                         tile_reach(line_radius(line_widths(style, self.size[1])[0], style), style), fbo=self._out_fbo)
         self._finish_lines(style, framebuffer)
 
@@ -827,7 +827,7 @@ class Renderer:
         if gbuffer:
             gb = self.gpass.read()
         if edges:
-            self.draw_edges(style.crease_angle_deg if crease_angle is None else crease_angle, subpixel=subpixel)
+            self.draw_edges(style.crease_angle if crease_angle is None else crease_angle, subpixel=subpixel)
             em = EdgeMaps.from_bits(self.read_edge_bits())
             em.crossings = self.read_crossings()
         if image:
