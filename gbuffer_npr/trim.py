@@ -632,19 +632,34 @@ def join_poles(surface, uv: np.ndarray, rel_tol: float = 1e-7) -> np.ndarray:
 def closed_directions(surface, rel_tol: float = 1e-7) -> tuple[bool, bool]:
     """Whether the surface closes on itself in u (S(u0, v) = S(u1, v)) and in v."""
     cached = surface._closed_cache
-    if cached is not None:
-        return cached
-    (u0, u1), (v0, v1) = surface.domain
-    t = np.linspace(0, 1, 9)
-    lo, hi = surface.bounds()
-    tol = rel_tol * max(float(np.linalg.norm(hi - lo)), 1e-300)
-    UV = surface.evaluate(np.r_[np.full(9, u0), np.full(9, u1), u0 + t * (u1 - u0), u0 + t * (u1 - u0)],
-                          np.r_[v0 + t * (v1 - v0), v0 + t * (v1 - v0), np.full(9, v0), np.full(9, v1)])
-    U, V = UV[:18], UV[18:]
-    out = (bool(np.linalg.norm(U[:9] - U[9:], axis=1).max() <= tol),
-           bool(np.linalg.norm(V[:9] - V[9:], axis=1).max() <= tol))
-    surface._closed_cache = out
-    return out
+    if cached is None:
+        closed_directions_many([surface], rel_tol)
+        cached = surface._closed_cache
+    return cached
+
+
+def closed_directions_many(surfaces: list, rel_tol: float = 1e-7) -> None:
+    """`closed_directions` of many surfaces, evaluated in one `SurfacePack` pass and cached on
+    each: 9 points along each pair of opposite edges, equal within rel_tol of the control net's
+    size."""
+    from .nurbs.batch import SurfacePack
+
+    surfaces = [s for s in surfaces if s._closed_cache is None]
+    if not surfaces:
+        return
+    n = len(surfaces)
+    dom = np.array([[*s.domain[0], *s.domain[1]] for s in surfaces], np.float64)
+    u0, u1, v0, v1 = (dom[:, k:k + 1] for k in range(4))
+    t = np.linspace(0, 1, 9)[None, :]
+    uu = np.concatenate([np.repeat(u0, 9, 1), np.repeat(u1, 9, 1), u0 + t * (u1 - u0), u0 + t * (u1 - u0)], 1)
+    vv = np.concatenate([v0 + t * (v1 - v0), v0 + t * (v1 - v0), np.repeat(v0, 9, 1), np.repeat(v1, 9, 1)], 1)
+    X = SurfacePack(surfaces).evaluate(np.repeat(np.arange(n), 36), uu.ravel(), vv.ravel()).reshape(n, 4, 9, 3)
+    size = np.array([float(np.linalg.norm(np.subtract(*s.bounds()[::-1]))) for s in surfaces])
+    tol = rel_tol * np.maximum(size, 1e-300)
+    cu = np.linalg.norm(X[:, 0] - X[:, 1], axis=-1).max(axis=1) <= tol
+    cv = np.linalg.norm(X[:, 2] - X[:, 3], axis=-1).max(axis=1) <= tol
+    for s, a, b in zip(surfaces, cu.tolist(), cv.tolist()):
+        s._closed_cache = (bool(a), bool(b))
 
 
 def unwrap(surface, uv: np.ndarray) -> np.ndarray:

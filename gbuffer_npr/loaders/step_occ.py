@@ -2,7 +2,9 @@
 
 ``pip install "gbuffer-npr[cad]"`` installs `cadquery-ocp-novtk` (OCP, Apache-2.0 bindings to
 OpenCascade, LGPL-2.1 with exception).  Every face of the B-rep is converted to its B-spline
-form (BRepBuilderAPI_NurbsConvert, then GeomConvert for safety); its parameter-space trimming
+form: B-spline, Bezier and plane faces by GeomConvert on their own parameters, the others
+(analytic and swept surfaces, whose B-splines are parametrised otherwise) through
+BRepBuilderAPI_NurbsConvert, which recomputes their pcurves; its parameter-space trimming
 loops are the pcurves of its wires (BRep_Tool.CurveOnSurface, edges in wire order with their
 orientation), sampled adaptively (GCPnts_QuasiUniformDeflection) to uv polylines.  A face
 whose orientation is REVERSED gets its u and v swapped, so that S_u x S_v is the face's outward
@@ -21,7 +23,7 @@ import numpy as np
 from ..errors import InputError
 from ..nurbs import NurbsSurface
 from ..scene import Material, Part, Scene
-from .common import TRIM_TOL, Piece, close, orient, sample_pieces
+from .common import TRIM_TOL, Piece, arc_piece, close, orient, sample_each
 
 INSTALL = 'pip install "gbuffer-npr[cad]"   (or: pip install cadquery-ocp-novtk)'
 
@@ -115,12 +117,30 @@ def faces(shape):
 
 
 def _bspline(face):
+    """The face's surface as a Geom_BSplineSurface (a plane: the bilinear patch over the face's
+    uv box, its parameters those of the plane)."""
     from OCP.BRep import BRep_Tool
+    from OCP.BRepTools import BRepTools
+    from OCP.Geom import Geom_Plane, Geom_RectangularTrimmedSurface
     from OCP.GeomConvert import GeomConvert
 
     surf = BRep_Tool.Surface_s(face)
-    bs = GeomConvert.SurfaceToBSplineSurface_s(surf)
-    return bs
+    if isinstance(surf, Geom_Plane):
+        u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+        pad = 1e-9 * max(u1 - u0, v1 - v0, 1e-300) if not (u1 > u0 and v1 > v0) else 0.0
+        surf = Geom_RectangularTrimmedSurface(surf, u0 - pad, u1 + pad, v0 - pad, v1 + pad)
+    return GeomConvert.SurfaceToBSplineSurface_s(surf)
+
+
+def _keeps_parameters(face) -> bool:
+    """Whether the face's surface converts to a B-spline with its own parameters (B-spline,
+    Bezier and plane faces), so that its pcurves apply as they are and BRepBuilderAPI_NurbsConvert
+    (which recomputes every edge) is not needed."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.GeomAbs import GeomAbs_SurfaceType as T
+
+    return BRepAdaptor_Surface(face, False).GetType() in (T.GeomAbs_BSplineSurface, T.GeomAbs_BezierSurface,
+                                                          T.GeomAbs_Plane)
 
 
 def segment_to_face(bs, face):
@@ -141,6 +161,67 @@ def segment_to_face(bs, face):
     if u1 > u0 and v1 > v0 and (u1 - u0 < 0.98 * (a1 - a0) or v1 - v0 < 0.98 * (b1 - b0)):
         bs.Segment(u0, u1, v0, v1)
     return bs
+
+
+def analytic_arrays(face):
+    """A cylinder, cone, sphere or torus face as an exact rational NURBS surface on its uv box:
+    (degree_u, degree_v, knots_u, knots_v, poles (nu, nv, 3), weights (nu, nv), uvmap), or None
+    for other surfaces.  OpenCascade's u is the angle about the axis: rational quadratic arcs
+    of at most a quarter turn, their knots in radians (Piegl & Tiller A7.1); v runs along the
+    generatrix, a line (cylinder, cone) or an arc in radians (sphere, torus), swept about the
+    axis (P&T A8.1).  uvmap takes OpenCascade's (u, v) to these parameters (within an arc,
+    tan(theta / 2) is linear in its parameter), so the face's own pcurves bound it and no edge
+    is recomputed."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepTools import BRepTools
+    from OCP.GeomAbs import GeomAbs_SurfaceType as T
+
+    ad = BRepAdaptor_Surface(face, False)
+    typ = ad.GetType()
+    if typ not in (T.GeomAbs_Cylinder, T.GeomAbs_Cone, T.GeomAbs_Sphere, T.GeomAbs_Torus):
+        return None
+    u0, u1, v0, v1 = BRepTools.UVBounds_s(face)
+    if not (u1 > u0 and v1 > v0):
+        return None
+    ex, ez = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.0, 1.0])
+    if typ in (T.GeomAbs_Cylinder, T.GeomAbs_Cone):
+        g = ad.Cylinder() if typ == T.GeomAbs_Cylinder else ad.Cone()
+        r, sa = (g.Radius(), 0.0) if typ == T.GeomAbs_Cylinder else (g.RefRadius(), g.SemiAngle())
+        ends = np.array([(r + v * math.sin(sa)) * ex + v * math.cos(sa) * ez for v in (v0, v1)])
+        gen = Piece(1, np.array([v0, v0, v1, v1]), ends, np.ones(2), v0, v1)
+    elif typ == T.GeomAbs_Sphere:
+        g = ad.Sphere()
+        gen = arc_piece(np.zeros(3), ex, ez, g.Radius(), v0, v1)
+    else:
+        g = ad.Torus()
+        gen = arc_piece(g.MajorRadius() * ex, ex, ez, g.MinorRadius(), v0, v1)
+    ax = g.Position()
+    O, X, Y, Z = (np.array(a.Coord()) for a in (ax.Location(), ax.XDirection(), ax.YDirection(), ax.Direction()))
+    arc = arc_piece(np.zeros(3), ex, np.array([0.0, 1.0, 0.0]), 1.0, u0, u1)
+    c, s = arc.points[:, 0], arc.points[:, 1]  # the unit arc's poles (1 / w radii at the odd ones)
+    x, z = gen.points[:, 0], gen.points[:, 2]
+    P = O + (c[:, None, None] * X + s[:, None, None] * Y) * x[None, :, None] + z[None, :, None] * Z
+    W = arc.weights[:, None] * gen.weights[None, :]
+    gmap = gen.remap
+
+    def uvmap(u, v):
+        return arc.remap(u), (gmap(v) if gmap else np.asarray(v, dtype=np.float64))
+    return 2, gen.degree, arc.knots, gen.knots, P, W, uvmap
+
+
+def _mapped(pts: np.ndarray, uvmap, step: float = math.pi / 32) -> np.ndarray:
+    """A pcurve's uv polyline taken through an analytic face's `uvmap`; its segments that move in
+    both parameters split first into steps of at most `step` (radians), so the polyline follows
+    the curve through the map (a helix's straight pcurve is no straight line in the arcs'
+    parameters)."""
+    d = np.abs(np.diff(pts, axis=0))
+    k = np.where((d[:, 0] > 1e-12) & (d[:, 1] > 1e-12), np.ceil(d.max(axis=1) / step), 1).astype(np.int64)
+    k = np.maximum(k, 1)
+    rep = np.repeat(np.arange(len(k)), k)
+    f = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    pts = np.vstack([pts[:-1][rep] + (pts[1:][rep] - pts[:-1][rep]) * f[:, None], pts[-1:]])
+    u, v = uvmap(pts[:, 0], pts[:, 1])
+    return np.stack([u, v], -1)
 
 
 def bspline_arrays(bs):
@@ -175,8 +256,10 @@ def _as_bs(geom):
     return geom if isinstance(geom, Geom_BSplineSurface) else Geom_BSplineSurface.DownCast(geom)
 
 
-def _pcurve_points(edge, face, tol):
-    """uv points along an edge's pcurve on the face, in the edge's direction within the wire."""
+def _pcurve(edge, face, tol):
+    """An edge's pcurve on the face, to be sampled: (NURBS Piece, None, reversed) or, where
+    OpenCascade cannot convert it, (None, uv points from its own sampler, reversed); None when
+    the edge has none on this face.  reversed: the edge runs against its pcurve in the wire."""
     from OCP.BRep import BRep_Tool
     from OCP.GCPnts import GCPnts_QuasiUniformDeflection
     from OCP.Geom2dAdaptor import Geom2dAdaptor_Curve
@@ -188,20 +271,17 @@ def _pcurve_points(edge, face, tol):
     t0, t1 = BRep_Tool.Range_s(edge, face)
     if not t1 > t0:
         return None
+    rev = edge.Orientation() == TopAbs_REVERSED
     piece = _bspline_piece_2d(c2d, t0, t1)
-    if piece is not None:  # sampled in numpy (`sample_pieces`), to the same deflection
-        pts = sample_pieces([piece], tol, dims=2)
+    if piece is not None:  # sampled in numpy (`sample_each`), to the same deflection
+        return piece, None, rev
+    ad = Geom2dAdaptor_Curve(c2d, t0, t1)
+    sampler = GCPnts_QuasiUniformDeflection(ad, tol, t0, t1)
+    if sampler.IsDone() and sampler.NbPoints() >= 2:
+        ts = [sampler.Parameter(k) for k in range(1, sampler.NbPoints() + 1)]
     else:
-        ad = Geom2dAdaptor_Curve(c2d, t0, t1)
-        sampler = GCPnts_QuasiUniformDeflection(ad, tol, t0, t1)
-        if sampler.IsDone() and sampler.NbPoints() >= 2:
-            ts = [sampler.Parameter(k) for k in range(1, sampler.NbPoints() + 1)]
-        else:
-            ts = list(np.linspace(t0, t1, 65))
-        pts = np.array([(q.X(), q.Y()) for q in (c2d.Value(t) for t in ts)])
-    if edge.Orientation() == TopAbs_REVERSED:
-        pts = pts[::-1]
-    return pts
+        ts = list(np.linspace(t0, t1, 65))
+    return None, np.array([(q.X(), q.Y()) for q in (c2d.Value(t) for t in ts)]), rev
 
 
 def _bspline_piece_2d(c2d, t0, t1):
@@ -230,47 +310,83 @@ def _bspline_piece_2d(c2d, t0, t1):
         return None
 
 
-def _wire_loop(wire, face, tol):
-    from OCP.BRepTools import BRepTools_WireExplorer
-
-    ex = BRepTools_WireExplorer(wire, face)
-    chunks = []
-    while ex.More():
-        pts = _pcurve_points(ex.Current(), face, tol)
-        if pts is not None and len(pts):
-            if chunks and np.allclose(chunks[-1][-1], pts[0], atol=tol):
-                pts = pts[1:]
-            chunks.append(pts)
-        ex.Next()
-    if not chunks:
-        return None
-    return close(np.concatenate(chunks))
-
-
-def face_loops(face, domain):
-    """Closed uv polylines of the face's wires: outer first (counter-clockwise), holes clockwise."""
-    from OCP.BRepTools import BRepTools
+def faces_loops(items: list) -> list:
+    """Closed uv polylines of the wires of many faces, items (face, domain, uvmap): per face its
+    loops, outer first (counter-clockwise), holes clockwise, in the parameters `uvmap` gives
+    (an analytic face's, `analytic_arrays`) when given; None for a face with no loop; the
+    exception itself for a face OpenCascade failed on.  The pcurves (edges in wire order, with
+    their orientation) of all faces are sampled in one `sample_each` pass, each to 1/4 of
+    TRIM_TOL of its face's domain diagonal."""
+    from OCP.BRepTools import BRepTools, BRepTools_WireExplorer
     from OCP.TopAbs import TopAbs_WIRE
     from OCP.TopExp import TopExp_Explorer
     from OCP.TopoDS import TopoDS
 
-    (u0, u1), (v0, v1) = domain
-    tol = TRIM_TOL * math.hypot(u1 - u0, v1 - v0) * 0.25
-    outer = BRepTools.OuterWire_s(face)
-    loops = []
-    ex = TopExp_Explorer(face, TopAbs_WIRE)
-    while ex.More():
-        w = TopoDS.Wire(ex.Current())
-        lp = _wire_loop(w, face, tol)
-        if lp is not None and len(lp) >= 4:
-            if w.IsSame(outer):
-                loops.insert(0, lp)
-            else:
-                loops.append(lp)
-        ex.Next()
-    if not loops:
-        return None
-    return [orient(lp, ccw=(k == 0)) for k, lp in enumerate(loops)]
+    recs, pieces, tols = [], [], []
+    for face, ((u0, u1), (v0, v1)), uvmap in items:
+        tol = TRIM_TOL * math.hypot(u1 - u0, v1 - v0) * 0.25
+        n0 = len(pieces)
+        try:
+            outer = BRepTools.OuterWire_s(face)
+            wires = []
+            ex = TopExp_Explorer(face, TopAbs_WIRE)
+            while ex.More():
+                w = TopoDS.Wire(ex.Current())
+                edges = []
+                we = BRepTools_WireExplorer(w, face)
+                while we.More():
+                    r = _pcurve(we.Current(), face, tol)
+                    if r is not None:
+                        piece, pts, rev = r
+                        if piece is not None:
+                            edges.append((len(pieces), rev))
+                            pieces.append(piece)
+                            tols.append(tol)
+                        else:
+                            edges.append((pts, rev))
+                    we.Next()
+                wires.append((w.IsSame(outer), edges))
+                ex.Next()
+        except Exception as e:  # noqa: BLE001 - OCC raises its own Standard_Failure types
+            del pieces[n0:], tols[n0:]
+            recs.append(e)
+            continue
+        recs.append((tol, uvmap, wires))
+    samples = sample_each(pieces, tols, dims=2)
+    out = []
+    for rec in recs:
+        if isinstance(rec, Exception):
+            out.append(rec)
+            continue
+        tol, uvmap, wires = rec
+        loops = []
+        for is_outer, edges in wires:
+            chunks = []
+            for e, rev in edges:
+                pts = samples[e] if isinstance(e, int) else e
+                pts = pts[::-1] if rev else pts
+                if len(pts) and uvmap is not None:
+                    pts = _mapped(pts, uvmap)
+                if len(pts):
+                    if chunks and np.allclose(chunks[-1][-1], pts[0], atol=tol):
+                        pts = pts[1:]
+                    chunks.append(pts)
+            lp = close(np.concatenate(chunks)) if chunks else None
+            if lp is not None and len(lp) >= 4:
+                if is_outer:
+                    loops.insert(0, lp)
+                else:
+                    loops.append(lp)
+        out.append([orient(lp, ccw=(k == 0)) for k, lp in enumerate(loops)] if loops else None)
+    return out
+
+
+def face_loops(face, domain, uvmap=None):
+    """Closed uv polylines of one face's wires (`faces_loops`); None when it has none."""
+    res = faces_loops([(face, domain, uvmap)])[0]
+    if isinstance(res, Exception):
+        raise res
+    return res
 
 
 def shape_to_scene(shape, path: str, convert: bool = True) -> Scene:
@@ -329,23 +445,54 @@ def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, firs
             shape = comp
     if not geometric:
         return surfaces
-    if convert:
-        conv = BRepBuilderAPI_NurbsConvert(shape, True)
-        shape = conv.Shape()
-    for k, face in enumerate(faces(shape)):
+    todo = faces(shape)
+    built = [None] * len(todo)  # analytic faces' NURBS arrays and uv maps
+    if convert:  # the faces whose surfaces change parameters as B-splines, with their pcurves
+        from OCP.TopAbs import TopAbs
+        from OCP.TopoDS import TopoDS
+
+        need = []
+        for k, f in enumerate(todo):
+            if not _keeps_parameters(f):
+                try:
+                    built[k] = analytic_arrays(f)
+                except Exception:  # noqa: BLE001 - OCC's Standard_Failure: NurbsConvert will try
+                    built[k] = None
+                if built[k] is None:
+                    need.append(k)
+        if need:
+            comp = TopoDS_Compound()
+            builder = BRep_Builder()
+            builder.MakeCompound(comp)
+            for k in need:
+                builder.Add(comp, todo[k])
+            conv = BRepBuilderAPI_NurbsConvert(comp, True)
+            for k in need:  # the modified face comes FORWARD: the original's orientation composed on it
+                m = TopoDS.Face(conv.ModifiedShape(todo[k]))
+                todo[k] = TopoDS.Face(m.Oriented(TopAbs.Compose_s(todo[k].Orientation(), m.Orientation())))
+    pending = []  # (where, face, surface, its arrays, uvmap)
+    for k, face in enumerate(todo):
         where = f"{path}, face {first + k + 1}"
         if BRep_Tool.Surface_s(face) is None:
             bad.append(f"{where}: no surface")
             continue
         try:
-            p, q, ku, kv, P, W = bspline_arrays(segment_to_face(_bspline(face), face))
+            if built[k] is not None:
+                p, q, ku, kv, P, W, uvmap = built[k]
+            else:
+                (p, q, ku, kv, P, W), uvmap = bspline_arrays(segment_to_face(_bspline(face), face)), None
             s = NurbsSurface(p, q, ku, kv, P, W, where=where)
-            res = face_loops(face, s.domain)
         except InputError as e:
             bad.append(str(e))
             continue
         except Exception as e:  # noqa: BLE001 - OCC raises its own Standard_Failure types
             bad.append(f"{where}: {type(e).__name__} {e}")
+            continue
+        pending.append((where, face, s, (p, q, ku, kv, P, W), uvmap))
+    for (where, face, s, (p, q, ku, kv, P, W), _), res in zip(
+            pending, faces_loops([(face, s.domain, uvmap) for _, face, s, _, uvmap in pending])):
+        if isinstance(res, Exception):
+            bad.append(f"{where}: {type(res).__name__} {res}")
             continue
         loops = _into_domain(res, s) if res else None
         if face.Orientation() == TopAbs_REVERSED:  # swap u and v: S_u x S_v becomes the face normal

@@ -1,8 +1,9 @@
-"""Many NURBS surfaces evaluated at scattered parameters in one vectorised pass.
+"""Many NURBS surfaces (or curves) evaluated at scattered parameters in one vectorised pass.
 
 CAD models are hundreds of faces, each its own surface with its own knots: evaluating them one
 by one costs a few dozen array operations per face whatever its number of points.  `SurfacePack`
-packs the knot vectors and control nets of all surfaces of one degree pair end to end, so that
+packs the knot vectors and control nets of all surfaces of one degree pair end to end (and
+`CurvePack` those of curves of one degree), so that
 the spans of all points are one search, the basis functions one `basis_ders` call (its knot
 indices are global: each span points into its own surface's knots) and the control points one
 gather (Piegl & Tiller A2.1-A2.3, A3.5 and A4.4, as in `NurbsSurface`).
@@ -105,6 +106,43 @@ class SurfacePack:
         return self._facts
 
 
+class CurvePack:
+    """NURBS curves (degree, knots, homogeneous control points (n, 4) each) packed for
+    evaluation at scattered parameters, one pass per degree (`evaluate`)."""
+
+    def __init__(self, degrees, knots: list, Pw: list):
+        self.degree = np.asarray(degrees, np.int64).reshape(-1)
+        self._groups = []
+        self.group = np.zeros(len(self.degree), np.int64)
+        self.local = np.zeros(len(self.degree), np.int64)
+        for g, p in enumerate(np.unique(self.degree)):
+            members = np.nonzero(self.degree == p)[0]
+            self.group[members] = g
+            self.local[members] = np.arange(len(members))
+            n = np.array([len(Pw[i]) for i in members], np.int64)
+            kn = _Knots([knots[i] for i in members], int(p), n)
+            self._groups.append((int(p), kn, np.concatenate([Pw[i] for i in members]), np.r_[0, np.cumsum(n)[:-1]]))
+
+    def evaluate(self, cid, t) -> np.ndarray:
+        """Points (N, 3) of curve cid[i] at t[i], clamped into its domain."""
+        cid = np.asarray(cid, np.int64)
+        t = np.asarray(t, np.float64)
+        out = np.empty((len(t), 3))
+        g_of = self.group[cid]
+        for g, (p, kn, Pw, base) in enumerate(self._groups):
+            idx = np.nonzero(g_of == g)[0] if len(self._groups) > 1 else np.arange(len(t))
+            if not len(idx):
+                continue
+            j = self.local[cid[idx]]
+            tt = np.minimum(np.maximum(t[idx], kn.lo[j]), kn.hi[j])
+            span = kn.spans(j, tt)
+            N = basis_ders(kn.flat, p, span, tt, 0)[0]  # (p + 1, n)
+            rows = (base[j] + span - kn.start[j] - p)[:, None] + np.arange(p + 1)[None, :]
+            H = np.einsum("an,nac->nc", N, Pw[rows])
+            out[idx] = H[:, :3] / H[:, 3:]
+        return out
+
+
 class _Knots:
     """The knot vectors of one direction of many surfaces (one degree), end to end, and a
     search key per knot that orders them surface by surface: 2 j + (t - t0_j) / (t1_j - t0_j)."""
@@ -178,4 +216,4 @@ class _Group:
                 self.kv.flat[sv + 1] - self.kv.flat[sv])
 
 
-__all__ = ["SurfacePack"]
+__all__ = ["CurvePack", "SurfacePack"]

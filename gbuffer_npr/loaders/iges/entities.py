@@ -9,32 +9,8 @@ import numpy as np
 from ...errors import InputError
 from ...nurbs import NurbsSurface
 from ...nurbs.basis import basis_matrix
-from ..common import Piece, close, sample_pieces
+from ..common import Piece, arc_piece as _arc_pieces, close, join_samples, sample_each, sample_pieces
 from .lexer import ANALYTIC, Entity, IgesFile, Unbuildable
-
-def _arc_pieces(center, e1, e2, r, a0, a1):
-    """Circle arc from angle a0 to a1 (a1 > a0) as a rational quadratic NURBS (Piegl & Tiller A7.1),
-    knots in radians; `remap` takes an angle to the NURBS parameter."""
-    sweep = a1 - a0
-    n = max(1, int(math.ceil(sweep / (math.pi / 2) - 1e-9)))
-    d = sweep / n
-    w1 = math.cos(d / 2)
-    ang = a0 + d * np.arange(2 * n + 1) / 2.0
-    rad = np.where(np.arange(2 * n + 1) % 2 == 1, r / w1, r)
-    P = center + rad[:, None] * (np.cos(ang)[:, None] * e1 + np.sin(ang)[:, None] * e2)
-    W = np.where(np.arange(2 * n + 1) % 2 == 1, w1, 1.0)
-    brk = a0 + d * np.arange(n + 1)
-    knots = np.r_[a0, a0, a0, np.repeat(brk[1:-1], 2), a1, a1, a1]
-    tq = math.tan(d / 4)
-
-    def remap(theta, a0=a0, d=d, n=n, tq=tq):
-        theta = np.asarray(theta, dtype=np.float64)
-        k = np.clip(np.floor((theta - a0) / d), 0, n - 1)
-        mid = a0 + (k + 0.5) * d
-        s = (np.tan((theta - mid) / 2) / tq + 1) / 2  # tan(theta/2) is linear in s for a symmetric arc
-        return a0 + (k + s) * d
-
-    return Piece(2, knots, P, W, a0, a1, remap)
 
 
 def _line_piece(p0, p1):
@@ -48,6 +24,37 @@ class Builder:
         self.f = f
         self.mm = f.mm_per_unit
         self.skipped = Counter()
+        self._samples = {}  # (id of a piece, dims, tolerance) -> its points (`presample`)
+
+    # ------------------------------------------------------------------ sampling
+    @staticmethod
+    def _tol(pieces, tol, dims):
+        if tol is None:  # 1e-5 of the pieces' extent (`sample_pieces`)
+            P = np.concatenate([p.points for p in pieces])
+            tol = 1e-5 * max(float(np.max(np.ptp(P[:, :dims], axis=0))), 1e-300)
+        return tol
+
+    def presample(self, requests) -> None:
+        """Sample the pieces of many (pieces, tol, dims) requests at once (`sample_each`, one
+        pass per dims), for `sample` to find."""
+        for dims in (2, 3):
+            todo = {}
+            for pieces, tol, d in requests:
+                if d == dims:
+                    tol = self._tol(pieces, tol, dims)
+                    for p in pieces:
+                        todo.setdefault((id(p), dims, tol), p)
+            keys = list(todo)
+            for key, X in zip(keys, sample_each([todo[k] for k in keys], [k[2] for k in keys], dims)):
+                self._samples[key] = X
+
+    def sample(self, pieces, tol, dims=3) -> np.ndarray:
+        """`sample_pieces(pieces, tol, dims)`, from the points `presample` made where it made them."""
+        tol = self._tol(pieces, tol, dims)
+        got = [self._samples.get((id(p), dims, tol)) for p in pieces]
+        if any(X is None for X in got):
+            return sample_pieces(pieces, tol, dims)
+        return join_samples(got)
 
     # ------------------------------------------------------------------ transforms
     def transform(self, e: Entity, depth=0):

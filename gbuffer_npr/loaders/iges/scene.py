@@ -11,6 +11,7 @@ import numpy as np
 from ...errors import InputError
 from ...nurbs import NurbsSurface
 from ...scene import Material, Part, Scene
+from ...trim import closed_directions_many
 from ..common import close, orient, sample_pieces, signed_area
 from .lexer import ANALYTIC, CURVES, DEFAULT_COLOR, Entity, HANDLED, IgesFile, IgesWarning, MODEL_SPACE_TRIMS, STD_COLORS, SURFACES, Unbuildable, _unhandled_words
 from .entities import Builder
@@ -87,14 +88,22 @@ def load_iges(path: str) -> Scene:
     faces = []  # (entities for colour, surface)
     failed = []  # "what: why" per face not built
 
+    jobs = []  # the faces' arguments to `build`, collected first so their curves are sampled at once
+
     def build(owner: Entity, se: Entity, loops_segs, colour_chain, default_outer=False, sense=None, outward=None):
-        """One face: surface entity se trimmed by loops (lists of Seg); None loops: untrimmed.
-        sense: whether the face's normal agrees with the surface's within its shell (B-rep
-        faces: its loops run counter-clockwise about that normal), else None; outward: whether
-        the surface's normal points out of the solid (the shell's own flag applied too)."""
         used_surf.add(se.de)
+        jobs.append((owner, se, loops_segs, colour_chain, default_outer, sense, outward))
+
+    def build_face(built, owner: Entity, se: Entity, loops_segs, colour_chain, default_outer=False, sense=None,
+                   outward=None):
+        """One face: surface entity se (`Builder.surface` gave `built`, or the exception it
+        raised) trimmed by loops (lists of Seg); None loops: untrimmed.  sense: whether the
+        face's normal agrees with the surface's within its shell (B-rep faces: its loops run
+        counter-clockwise about that normal), else None; outward: whether the surface's normal
+        points out of the solid (the shell's own flag applied too)."""
         try:
-            built = b.surface(se)
+            if isinstance(built, Exception):
+                raise built
             s = _trimmed_face(b, se, built, loops_segs, default_outer, sense)
             if outward is not None and bool(outward) == (se.type in ANALYTIC):
                 s = _reversed(s)  # S_u x S_v becomes the face's outward normal
@@ -163,6 +172,16 @@ def load_iges(path: str) -> Scene:
                     failed.append(str(err))
                     continue
             build(e, e, None, [])
+    _presample(b, jobs)
+    built = []
+    for job in jobs:
+        try:
+            built.append(b.surface(job[1]))
+        except (Unbuildable, InputError, ArithmeticError, ValueError, np.linalg.LinAlgError) as err:
+            built.append(err)  # raised again in its face's turn
+    closed_directions_many([x[0] for x in built if isinstance(x, tuple) and isinstance(x[0], NurbsSurface)])
+    for bt, job in zip(built, jobs):
+        build_face(bt, *job)
     # unhandled entities, once
     counts = Counter()
     for e in ents.values():
@@ -333,7 +352,7 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     from ...trim import clamp_uv, fit_loops_to_domain, segment
 
     if built[0] == "analytic":
-        pts = [sample_pieces(sg.pieces, None) * b.mm for segs in (loops_segs or []) for sg in segs
+        pts = [b.sample(sg.pieces, None) * b.mm for segs in (loops_segs or []) for sg in segs
                if sg.space == "xyz"]
         built = b.analytic(se, np.concatenate(pts) if pts else None)
     if built[0] == "plane":
@@ -386,11 +405,10 @@ def _loop_points(b: Builder, segs: list, s, uvmap, frame) -> np.ndarray:
     chunks = []
     for seg in segs:
         if seg.space == "uv":
-            tol = 1e-5 * max(float(np.max(np.ptp(np.concatenate([p.points for p in seg.pieces])[:, :2], axis=0))),
-                             1e-300)
+            tol = _uv_tol(seg)
             parts = []
             for piece in seg.pieces:  # each piece by itself: a composite may jump by a period
-                uv = sample_pieces([piece], tol, dims=2)
+                uv = b.sample([piece], tol, dims=2)
                 if uvmap is not None:
                     u, v = uvmap(uv[:, 0], uv[:, 1])
                     uv = np.stack([u, v], -1)
@@ -401,7 +419,7 @@ def _loop_points(b: Builder, segs: list, s, uvmap, frame) -> np.ndarray:
                 parts.append(uv)
             uv = np.concatenate(parts)
         else:
-            X = sample_pieces(seg.pieces, None) * b.mm
+            X = b.sample(seg.pieces, None) * b.mm
             if frame is not None:
                 uv = frame.uv(X)
             else:
@@ -424,6 +442,25 @@ def _loop_points(b: Builder, segs: list, s, uvmap, frame) -> np.ndarray:
             c = unwrap(s, join_poles(s, out[k])) if space == "xyz" else out[k]
             out[k] = shift_to_join(s, out[k - 1][-1], c) if k else c
     return close(np.concatenate(out))
+
+
+def _uv_tol(seg: Seg) -> float:
+    """A parameter-space segment's sampling tolerance: 1e-5 of its pieces' extent."""
+    return 1e-5 * max(float(np.max(np.ptp(np.concatenate([p.points for p in seg.pieces])[:, :2], axis=0))), 1e-300)
+
+
+def _presample(b: Builder, jobs: list) -> None:
+    """Every face's boundary pieces sampled in one pass (`Builder.presample`): parameter-space
+    pieces one by one to their segment's tolerance, model-space segments as wholes."""
+    req = []
+    for job in jobs:
+        for segs in job[2] or []:
+            for sg in segs:
+                if sg.space == "uv":
+                    req += [([p], _uv_tol(sg), 2) for p in sg.pieces]
+                else:
+                    req.append((sg.pieces, None, 3))
+    b.presample(req)
 
 
 def _chain(chunks: list) -> list:
