@@ -15,7 +15,7 @@ from gbuffer_npr.gbuffer import render_gbuffer
 from gbuffer_npr.scene import Part, Scene, Style
 from gbuffer_npr.silhouettes import LineModel, geometric_lines, lines_to_json, lines_to_svg
 from gbuffer_npr.silhouettes.boundaries import build_boundaries, line_mask
-from gbuffer_npr.silhouettes.srfnode import ZERO_COS, SrfNode
+from gbuffer_npr.silhouettes.srfnode import ZERO_COS, SrfNode, bernstein
 
 from datapaths import CASES
 SIZE = (384, 384)
@@ -158,6 +158,63 @@ def test_interpolation_error_falls_with_node_density(scenes, name):
     assert d.max() < min(0.01, mx[0])
 
 
+def _mixed_surfaces(scenes):
+    """Surfaces of several degrees, rational and not, with unequal knot spans."""
+    rng = np.random.default_rng(3)
+    ku = [0, 0, 0, 0, 0.2, 0.7, 0.7, 1, 1, 1, 1]
+    kv = [-1, -1, -1, 0.5, 2, 2, 2]
+    P = np.stack(np.meshgrid(np.arange(7.0), np.arange(4.0), indexing="ij"), -1)
+    P = np.concatenate([P, rng.normal(0, 0.3, (7, 4, 1))], -1)
+    free = NurbsSurface(3, 2, ku, kv, P, rng.uniform(0.5, 2.0, (7, 4)))
+    return [scenes["sphere"].surfaces[0], free, load_default_scene().surfaces[0]]
+
+
+def test_bezier_patches_reproduce_the_surfaces(scenes):
+    """SrfNode's stacked Bezier patches (the surfaces' grid evaluation at collocation points,
+    degree-elevated to the largest degree) give the surfaces' points and normals, on knots too."""
+    surfs = _mixed_surfaces(scenes)
+    model = SrfNode(surfs, 2)
+    rng = np.random.default_rng(4)
+    for si, s in enumerate(surfs):
+        (u0, u1), (v0, v1) = s.domain
+        ku, kv = np.unique(s.knots_u), np.unique(s.knots_v)
+        u = np.concatenate([rng.uniform(u0, u1, 50), ku[(ku >= u0) & (ku <= u1)]])
+        v = np.concatenate([rng.uniform(v0, v1, 50), kv[(kv >= v0) & (kv <= v1)]])
+        U, V = (a.ravel() for a in np.meshgrid(u, v, indexing="ij"))
+        X, n = model.eval_points_normals(np.full(len(U), si), U, V)
+        scale = np.abs(s.control_points).max()
+        assert np.abs(X - s.evaluate(U, V)).max() < 1e-12 * scale
+        D = s.derivatives(U, V, 1)
+        cross = np.linalg.norm(np.cross(D[1, 0], D[0, 1]), axis=1)
+        ok = cross > 1e-6 * cross.max()  # off poles and collapsed rows
+        assert ok.mean() > 0.9
+        assert np.abs(n[ok] - s.normals(U[ok], V[ok])).max() < 1e-9
+
+
+def test_tile_cofactors_are_the_silhouette_function(scenes):
+    """g = C . E_h from a tile's Bernstein coefficients is det[P, P_u, P_v, E_h] (homogeneous P)
+    up to the tile's positive scale."""
+    rng = np.random.default_rng(5)
+    for s in _mixed_surfaces(scenes):
+        (u0, u1), (v0, v1) = s.domain
+        tu = np.unique(np.r_[s.knots_u[s.degree_u: s.shape[0] + 1], 0.5 * (u0 + u1)])
+        tv = np.unique(s.knots_v[s.degree_v: s.shape[1] + 1])
+        coef = SrfNode._tile_cofactors(s, tu, tv)  # (ntu, ntv, 4, K)
+        du, dv = 3 * s.degree_u - 1, 3 * s.degree_v - 1
+        Eh = np.r_[rng.normal(size=3) * 10, 1.0]
+        for i in range(len(tu) - 1):
+            for j in range(len(tv) - 1):
+                a, b = rng.uniform(0.05, 0.95, 6), rng.uniform(0.05, 0.95, 6)
+                us, vs = tu[i] + a * (tu[i + 1] - tu[i]), tv[j] + b * (tv[j + 1] - tv[j])
+                H = s._homog_grid(us, vs, 1)
+                M = np.stack([H[0, 0], H[1, 0], H[0, 1], np.broadcast_to(Eh[:, None, None], H[0, 0].shape)])
+                truth = np.linalg.det(np.moveaxis(M, (0, 1), (-1, -2)))  # rows: the four 4-vectors
+                net = (coef[i, j].reshape(4, du + 1, dv + 1) * Eh[:, None, None]).sum(0)
+                ours = bernstein(du, a) @ net @ bernstein(dv, b).T
+                ratio = truth / ours
+                assert np.all(ratio > 0) and np.ptp(ratio) < 1e-8 * ratio.mean(), (i, j, ratio)
+
+
 def test_pruning_changes_nothing_and_skips_cells(scenes):
     sc = scenes["torus"]
     model = SrfNode(sc.surfaces, 4)
@@ -168,6 +225,39 @@ def test_pruning_changes_nothing_and_skips_cells(scenes):
         key = lambda r: np.sort(np.vstack([p["xyz"] for p in r.polylines]).round(12), axis=0)
         np.testing.assert_array_equal(key(a), key(b))
         assert a.n_cells_visited < 0.6 * b.n_cells_visited
+
+
+@pytest.mark.parametrize("eye", [(5.0, 0.0, 0.0), (0.0, -5.0, 0.0)], ids=["node_lines", "seam"])
+def test_pruning_keeps_tiles_with_the_silhouette_on_their_edge(scenes, eye):
+    """The sphere seen along x has its silhouette on the node lines u = 1/4, 3/4, along y on the
+    closed seam u = 0 = 1: tile edges, where the coefficients of g are 0 but for rounding.  Rounding
+    of either sign there keeps the tile, so the loop stays whole and closed."""
+    sc = scenes["sphere"]
+    model = SrfNode(sc.surfaces, 3)
+    cam = sc.resolved_camera(SIZE, _cam(eye, projection="orthographic", ortho_height=2.5))
+    full = model.silhouettes(cam, SIZE, polish=False, prune=False)
+    assert len(full.polylines) == 1 and full.polylines[0]["closed"]
+    Eh = np.append(-cam.rotation[2], 0.0)
+    c = int(np.argmax(np.abs(Eh)))
+    assert np.count_nonzero(Eh) == 1  # g = C[c] Eh[c]: the test sets g's signs through C[c]
+    C0 = model.tile_C.copy()
+    g = np.einsum("tck,c->tk", C0, Eh)
+    zero = np.abs(g) < 1e-12 * np.abs(g).max(axis=1, keepdims=True)
+    assert zero.any()
+    try:
+        for sign in (1.0, -1.0):
+            C = C0.copy()
+            t, k = np.nonzero(zero)
+            C[t, c, k] = sign * 1e-17 / Eh[c]
+            model.tile_C = C
+            g = np.einsum("tck,c->tk", C, Eh)
+            assert np.all(np.sign(g[zero]) == sign)
+            a = model.silhouettes(cam, SIZE, polish=False, prune=True)
+            assert a.n_crossings == full.n_crossings and a.n_cells_visited < full.n_cells_visited
+            assert len(a.polylines) == 1 and a.polylines[0]["closed"]
+            np.testing.assert_array_equal(a.polylines[0]["xyz"], full.polylines[0]["xyz"])
+    finally:
+        model.tile_C = C0
 
 
 def test_silhouette_through_a_node(scenes, gl_ctx):

@@ -232,6 +232,10 @@ class NurbsSurface(PoleSafeNormals):
     def _homog_grid(self, us, vs, order, Bu=None, Bv=None):
         """Homogeneous derivatives on the tensor grid us x vs: dict -> (4, len(us), len(vs)).
 
+        The package's one grid evaluation of the control net: `derivatives_grid`, the pole-safe
+        normals, the tessellation and Srf-Node's silhouette function and Bezier patches
+        (`silhouettes.srfnode`) all take it.  A parameter on a knot is in the span to its right,
+        one at the domain's end in the last span (`find_span`).
         Bu, Bv: precomputed `basis_matrix` results (callers batching many surfaces)."""
         nu, nv = self.shape
         if Bu is None:

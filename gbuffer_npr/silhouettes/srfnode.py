@@ -22,7 +22,9 @@ orthographic view direction d) is a polynomial of degree (3p - 1, 3q - 1) on eac
 linear in E_h: its Bernstein coefficients on small tiles are precomputed once as four cofactor
 nets C (g = C . E_h).  By the variation-diminishing (convex hull) property, a tile whose control
 net of g has one strict sign holds no silhouette, so per view only the node cells of the other
-tiles are visited.  The result is exactly that of the unpruned method (a test checks it).
+tiles are visited.  Strict is beyond a margin of the tile's own scale: where g vanishes along a
+tile's edge (a silhouette on a closed seam or on a node line) the coefficients there are 0 but for
+rounding, and the tile stays.  The result is exactly that of the unpruned method (a test checks it).
 """
 from __future__ import annotations
 
@@ -31,10 +33,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..camera import Camera
-from ..nurbs.basis import basis_matrix, greville
+from ..nurbs.basis import greville
 
 ZERO_COS = 1e-12  # |cos theta| below this is E . n = 0 (rounding): the node counts as "+"
-PRUNE_REL = 1e-9  # a tile is clear when all coefficients of g exceed this fraction of their scale
+PRUNE_REL = 1e-9  # a tile is clear when all coefficients of g exceed this fraction of the tile's scale
 
 
 # ---------------------------------------------------------------------------- Bernstein tools
@@ -66,27 +68,13 @@ def _collocation_inverse(n: int) -> tuple[np.ndarray, np.ndarray]:
     return s, np.linalg.inv(bernstein(n, s))
 
 
-def _homog_grid(surface, us, vs, order: int):
-    """Homogeneous values (and first derivatives) on a tensor grid: dict (k, l) -> (Nu, Nv, 4)."""
-    nu, nv = surface.shape
-    Bu = basis_matrix(surface.knots_u, surface.degree_u, nu, us, order)
-    Bv = basis_matrix(surface.knots_v, surface.degree_v, nv, vs, order)
-    Pw = surface.Pw
-    out = {}
-    for k in range(order + 1):
-        T = np.einsum("ia,abc->ibc", Bu[k], Pw)
-        for l in range(order + 1 - k):
-            out[k, l] = np.einsum("jb,ibc->ijc", Bv[l], T)
-    return out
-
-
 def _cofactors(a, b, c):
-    """C with C . x = det[a, b, c, x] for 4-vectors (columns), arrays (..., 4) -> (..., 4)."""
+    """C with C . x = det[a, b, c, x] for 4-vectors, component-first arrays (4, ...) -> (4, ...)."""
     def det3(r0, r1, r2):
-        return (a[..., r0] * (b[..., r1] * c[..., r2] - b[..., r2] * c[..., r1])
-                - b[..., r0] * (a[..., r1] * c[..., r2] - a[..., r2] * c[..., r1])
-                + c[..., r0] * (a[..., r1] * b[..., r2] - a[..., r2] * b[..., r1]))
-    return np.stack([-det3(1, 2, 3), det3(0, 2, 3), -det3(0, 1, 3), det3(0, 1, 2)], axis=-1)
+        return (a[r0] * (b[r1] * c[r2] - b[r2] * c[r1])
+                - b[r0] * (a[r1] * c[r2] - a[r2] * c[r1])
+                + c[r0] * (a[r1] * b[r2] - a[r2] * b[r1]))
+    return np.stack([-det3(1, 2, 3), det3(0, 2, 3), -det3(0, 1, 3), det3(0, 1, 2)])
 
 
 def _spans(knots, degree, n_ctrl):
@@ -230,7 +218,7 @@ class SrfNode:
         self.edge_side = cat(eside).astype(np.int8)
         self.edge_surf = cat(esurf)
         self.tile_C = cat(tiles_C)
-        self.tile_absC = np.abs(self.tile_C)
+        self.tile_Cmax = np.abs(self.tile_C).max(axis=2)  # (tiles, 4): each cofactor's scale on the tile
         self.tile_surf = cat(tile_surf)
         pairs = cat(cell_tile_pairs)
         order = np.argsort(pairs[:, 0], kind="stable")
@@ -250,11 +238,11 @@ class SrfNode:
         sv, iv = _collocation_inverse(dv)
         uu = (tu[:-1, None] + (tu[1:] - tu[:-1])[:, None] * su[None, :]).ravel()
         vv = (tv[:-1, None] + (tv[1:] - tv[:-1])[:, None] * sv[None, :]).ravel()
-        H = _homog_grid(s, uu, vv, 1)
-        C = _cofactors(H[0, 0], H[1, 0], H[0, 1])  # (Nu, Nv, 4)
+        H = s._homog_grid(uu, vv, 1)  # (4, Nu, Nv) each
+        C = _cofactors(H[0, 0], H[1, 0], H[0, 1])  # (4, Nu, Nv)
         ntu, ntv = len(tu) - 1, len(tv) - 1
-        C = C.reshape(ntu, du + 1, ntv, dv + 1, 4)
-        coef = np.einsum("ia,tajbc,kb->tjcik", iu, C, iv, optimize=True)  # (ntu, ntv, 4, du+1, dv+1)
+        C = C.reshape(4, ntu, du + 1, ntv, dv + 1)
+        coef = np.einsum("ia,ctajb,kb->tjcik", iu, C, iv, optimize=True)  # (ntu, ntv, 4, du+1, dv+1)
         coef /= np.abs(coef).max(axis=(2, 3, 4), keepdims=True).clip(1e-300)  # per-tile scale: sign test only
         return coef.reshape(ntu, ntv, 4, -1)
 
@@ -276,8 +264,8 @@ class SrfNode:
             av, bv = _spans(s.knots_v, s.degree_v, s.shape[1])
             uu = (au[:, None] + (bu - au)[:, None] * su[None, :]).ravel()
             vv = (av[:, None] + (bv - av)[:, None] * sv[None, :]).ravel()
-            H = _homog_grid(s, uu, vv, 0)[0, 0].reshape(len(au), Pd + 1, len(av), Qd + 1, 4)
-            net = np.einsum("ia,sajbc,kb->sjikc", iu, H, iv, optimize=True)  # (nsu, nsv, P+1, Q+1, 4)
+            H = s._homog_grid(uu, vv, 0)[0, 0].reshape(4, len(au), Pd + 1, len(av), Qd + 1)
+            net = np.einsum("ia,csajb,kb->sjikc", iu, H, iv, optimize=True)  # (nsu, nsv, P+1, Q+1, 4)
             nets.append(net.reshape(-1, Pd + 1, Qd + 1, 4))
             (u0, u1), (v0, v1) = s.domain
             keys_u.append(2.0 * si + (au - u0) / (u1 - u0))
@@ -349,7 +337,9 @@ class SrfNode:
             return np.arange(self.n_cells)
         Eh = np.append(-camera.rotation[2], 0.0) if camera.is_ortho else np.append(np.asarray(camera.eye), 1.0)
         g = np.einsum("tck,c->tk", self.tile_C, Eh)
-        scale = np.einsum("tck,c->tk", self.tile_absC, np.abs(Eh)) * PRUNE_REL
+        # one margin per tile, from the largest cofactors: a coefficient that is 0 but for
+        # rounding (g vanishing along the tile's edge) has no sign of its own
+        scale = (self.tile_Cmax @ np.abs(Eh))[:, None] * PRUNE_REL
         clear = np.all(g > scale, axis=1) | np.all(g < -scale, axis=1)
         cand = np.nonzero(~clear)[0]
         if cand.size == 0:
