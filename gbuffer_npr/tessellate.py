@@ -77,17 +77,17 @@ def _span_samples(knots, degree, n_ctrl, k=SAMPLES):
     return a, b, (a[:, None] + (b - a)[:, None] * f[None, :])
 
 
-def _density_samples(surface, k=SAMPLES):
+def _density_samples(surface, k=SAMPLES, D=None):
     """View-independent part of the density, cached on the surface: spans, sample points
     (mu, k, mv, k, 3) and the norms of S_uu, S_uv, S_vv at the k x k samples of every span pair,
-    (mu, mv, k * k) each (x SAFETY)."""
+    (mu, mv, k * k) each (x SAFETY).  D: the second-order `derivatives_grid` at the samples,
+    where the caller has it (`_sample_grid` gives the parameters)."""
     cache = surface._density_cache
     if cache is not None and cache[0] == k:
         return cache[1]
-    nu, nv = surface.shape
-    au, bu, su = _span_samples(surface.knots_u, surface.degree_u, nu, k)
-    av, bv, sv = _span_samples(surface.knots_v, surface.degree_v, nv, k)
-    D = surface.derivatives_grid(su.ravel(), sv.ravel(), 2)
+    (au, bu, su), (av, bv, sv) = _sample_grid(surface, k)
+    if D is None:
+        D = surface.derivatives_grid(su.ravel(), sv.ravel(), 2)
     mu, mv = len(au), len(av)
 
     def per_sample(x):  # (mu*k, mv*k, 3) -> (mu, mv, k*k)
@@ -100,6 +100,13 @@ def _density_samples(surface, k=SAMPLES):
     return out
 
 
+def _sample_grid(surface, k=SAMPLES):
+    """The spans of both directions and their k sample parameters (`_span_samples`)."""
+    nu, nv = surface.shape
+    return (_span_samples(surface.knots_u, surface.degree_u, nu, k),
+            _span_samples(surface.knots_v, surface.degree_v, nv, k))
+
+
 def segment_counts(surfaces, tol_fn, k=SAMPLES) -> tuple:
     """Segments per knot span in u and v, per surface, so that the chordal error stays under
     tolerance: [((a_u, b_u, counts_u), (a_v, b_v, counts_v)), ...], and the world tolerance of
@@ -108,6 +115,13 @@ def segment_counts(surfaces, tol_fn, k=SAMPLES) -> tuple:
     tol_fn(points (..., 3)) -> world tolerance at those points (smallest used per span pair).
     Every surface's span pairs go through one vectorised call (models of many patches).
     """
+    todo = [s for s in surfaces if s._density_cache is None or s._density_cache[0] != k]
+    if len(todo) > 1:  # the samples' derivatives of all new surfaces at once
+        from .nurbs.batch import grid_derivatives
+
+        grids = [(u[2].ravel(), v[2].ravel()) for u, v in (_sample_grid(s, k) for s in todo)]
+        for s, D in zip(todo, grid_derivatives(todo, grids, 2)):
+            _density_samples(s, k, D)
     samples = [_density_samples(s, k) for s in surfaces]
     if not samples:
         return [], []
@@ -204,14 +218,16 @@ def _in_frustum(lo, hi, camera: Camera, size) -> bool:
 # ---------------------------------------------------------------------------- sharing
 def _boundary_signatures(surfaces):
     """Five sample points along each of the 4 boundaries of every surface: (S, 4, 5, 3)."""
+    from .nurbs.batch import SurfacePack
+
     f = np.linspace(0.0, 1.0, 5)
-    sig = np.empty((len(surfaces), 4, 5, 3))
-    for i, s in enumerate(surfaces):
+    uu, vv = [], []
+    for s in surfaces:
         (u0, u1), (v0, v1) = s.domain
-        uu = np.concatenate([np.full(5, u0), np.full(5, u1), u0 + (u1 - u0) * f, u0 + (u1 - u0) * f])
-        vv = np.concatenate([v0 + (v1 - v0) * f, v0 + (v1 - v0) * f, np.full(5, v0), np.full(5, v1)])
-        sig[i] = s.evaluate(uu, vv).reshape(4, 5, 3)
-    return sig
+        uu.append(np.concatenate([np.full(5, u0), np.full(5, u1), u0 + (u1 - u0) * f, u0 + (u1 - u0) * f]))
+        vv.append(np.concatenate([v0 + (v1 - v0) * f, v0 + (v1 - v0) * f, np.full(5, v0), np.full(5, v1)]))
+    sid = np.repeat(np.arange(len(surfaces)), 20)
+    return SurfacePack(surfaces).evaluate(sid, np.concatenate(uu), np.concatenate(vv)).reshape(len(surfaces), 4, 5, 3)
 
 
 EDGE_DIR = {0: "v", 1: "v", 2: "u", 3: "u"}  # edges u0, u1 run along v; v0, v1 along u

@@ -33,6 +33,7 @@ SAMPLES_PER_DIAGONAL = 400  # boundary classification: sample spacing, scene dia
 LOOP_TOL = 0.25  # loop chords stay within this fraction of the view's tolerance of the trim curve
 MIN_SPLIT = 1.0 / 32  # loop segments shorter than this (cells) are not split further
 GAP = 4.0  # cells between two faces' grids in the shared index plane
+BANDS = 8  # bands per grid row binning the loops' edges for the point-in-polygon test
 
 
 def loops_of(surface) -> list | None:
@@ -265,7 +266,8 @@ def _view_loops(G: "_Grids", pack, lf: np.ndarray, P: np.ndarray, lid: np.ndarra
 def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndarray, ef: np.ndarray) -> np.ndarray:
     """Even-odd inside test of points (N, 2) of faces pf against the polygon edges e0 -> e1 of
     the same faces (ef), all faces at once: a ray towards +x from every point, crossings counted
-    over the edges in its face and grid row (edges binned by the rows they span)."""
+    over the edges in its face and band of rows (edges binned by the bands they span, BANDS to
+    a grid row, so that a loop running along a row meets only the points beside it)."""
     inside = np.zeros(len(pts), bool)
     y0, y1 = e0[:, 1], e1[:, 1]
     lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
@@ -273,15 +275,16 @@ def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndar
     if not len(pts) or not live.any():
         return inside
     e0, e1, ef, lo, hi = e0[live], e1[live], ef[live], lo[live], hi[live]
-    r0 = np.floor(lo).astype(np.int64)
-    rows = np.floor(hi).astype(np.int64) - r0 + 1
-    rmax = int(max(np.floor(pts[:, 1]).max(), (r0 + rows).max())) + 2
+    r0 = np.floor(lo * BANDS).astype(np.int64)
+    rows = np.floor(hi * BANDS).astype(np.int64) - r0 + 1
+    band = np.floor(pts[:, 1] * BANDS).astype(np.int64)
+    rmax = int(max(band.max(), (r0 + rows).max())) + 2
     ent = np.repeat(np.arange(len(e0)), rows)
     row = np.repeat(r0, rows) + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
     key = ef[ent] * rmax + row
     order = np.argsort(key, kind="stable")
     key, ent = key[order], ent[order]
-    pk = pf * rmax + np.floor(pts[:, 1]).astype(np.int64)
+    pk = pf * rmax + band
     a = np.searchsorted(key, pk, side="left")
     cnt = np.searchsorted(key, pk, side="right") - a
     pi = np.repeat(np.arange(len(pts)), cnt)
@@ -292,6 +295,41 @@ def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndar
     xc = x0 + (py - yy0) * (x1 - x0) / np.where(yy1 != yy0, yy1 - yy0, 1.0)
     hit &= px < xc
     return np.bincount(pi[hit], minlength=len(pts)) % 2 == 1
+
+
+def _even_odd_rows(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndarray, ef: np.ndarray) -> np.ndarray:
+    """`_even_odd_faces` for points on whole rows (grid vertices, y an integer): the crossings of
+    every face's polygons with every row, sorted, and each point's count of those to its right
+    by a vectorised binary search."""
+    y0, y1 = e0[:, 1], e1[:, 1]
+    lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
+    r0 = np.ceil(lo).astype(np.int64)
+    rows = np.maximum(np.ceil(hi).astype(np.int64) - r0, 0)  # rows r with lo <= r < hi
+    if not len(pts) or not rows.any():
+        return np.zeros(len(pts), bool)
+    ent = np.repeat(np.arange(len(e0)), rows)
+    row = (np.repeat(r0, rows) + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)).astype(np.float64)
+    a, b = e0[ent], e1[ent]
+    xc = a[:, 0] + (row - a[:, 1]) * (b[:, 0] - a[:, 0]) / (b[:, 1] - a[:, 1])
+    py = np.rint(pts[:, 1]).astype(np.int64)
+    rmax = int(max(py.max(), row.max())) + 2
+    key = ef[ent] * rmax + row.astype(np.int64)
+    order = np.lexsort((xc, key))
+    key, xc = key[order], xc[order]
+    pk = pf * rmax + py
+    lo_i = np.searchsorted(key, pk, side="left")
+    end = np.searchsorted(key, pk, side="right")
+    first, last = lo_i.copy(), end.copy()  # the first crossing right of the point: bisection
+    px = pts[:, 0]
+    for _ in range(int(np.ceil(np.log2(max(int((end - lo_i).max(initial=0)), 1) + 1))) + 1):
+        live = first < last
+        if not live.any():
+            break
+        mid = (first + last) // 2
+        go = live & (xc[np.minimum(mid, len(xc) - 1)] <= px)
+        first = np.where(go, mid + 1, first)
+        last = np.where(live & ~go, mid, last)
+    return (end - first) % 2 == 1
 
 
 def _delaunay_faces(xi: np.ndarray, pf: np.ndarray, faces: np.ndarray) -> np.ndarray:
@@ -425,7 +463,7 @@ def tessellate_trimmed_faces(surfaces: list, grids: list, tol_fn=None, pack=None
     trimmed[lf] = True
     keep = ~trimmed[gf]
     t_idx = np.nonzero(trimmed[gf])[0]
-    keep[t_idx] = _even_odd_faces(gi[t_idx], gf[t_idx], bi, bi[bnext], bf)
+    keep[t_idx] = _even_odd_rows(gi[t_idx], gf[t_idx], bi, bi[bnext], bf)
     if len(bi):
         # distance to the loops' segments, from points along them 1/8 cell apart (1/16 off at most)
         if tol_fn is None:
@@ -461,7 +499,9 @@ def tessellate_trimmed_faces(surfaces: list, grids: list, tol_fn=None, pack=None
     # centroid test means nothing and whose 3D image spans the chord of a curved edge
     tf = pf[tri[:, 0]]
     ok = np.abs(cross) > 1e-9
-    t_ok = np.nonzero(ok & trimmed[tf])[0]
+    # a triangle of three grid vertices lies inside: a loop through it would put loop points
+    # in its circumcircle (or cross one of its Delaunay edges)
+    t_ok = np.nonzero(ok & trimmed[tf] & (tri.max(axis=1) >= n_grid))[0]
     ok[t_ok] = _even_odd_faces((a[t_ok] + b[t_ok] + c[t_ok]) / 3.0, tf[t_ok], bi, bi[bnext], bf)
     tri, cross, tf = tri[ok], cross[ok], tf[ok]
     tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]  # counter-clockwise in (u, v)

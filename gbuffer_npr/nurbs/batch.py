@@ -106,6 +106,47 @@ class SurfacePack:
         return self._facts
 
 
+def grid_derivatives(surfaces: list, grids: list, order: int = 2) -> list:
+    """`NurbsSurface.derivatives_grid(us, vs, order)` of many surfaces on their grids (us, vs),
+    bitwise the same: the basis matrices of all surfaces of one degree come from one
+    `basis_ders` call (the spans searched in the packed knots), the control-net products stay
+    per surface."""
+    from .surface import NurbsSurface
+
+    items = [(s.knots_u, s.degree_u, s.shape[0], np.asarray(g[0], np.float64).ravel()) for s, g in zip(surfaces, grids)]
+    items += [(s.knots_v, s.degree_v, s.shape[1], np.asarray(g[1], np.float64).ravel()) for s, g in zip(surfaces, grids)]
+    B = basis_matrices(items, order)
+    n = len(surfaces)
+    return [{key: _last(val) for key, val in NurbsSurface._rational(s._homog_grid(g0, g1, order, B[i], B[n + i]),
+                                                                     order).items()}
+            for i, (s, (g0, g1)) in enumerate(zip(surfaces, grids))]
+
+
+def basis_matrices(items: list, order: int = 0) -> list:
+    """`basis_matrix(knots, degree, n_ctrl, t, order)` for many (knots, degree, n_ctrl, t), bitwise
+    the same, one `basis_ders` call per degree."""
+    out = [None] * len(items)
+    deg = np.array([it[1] for it in items], np.int64)
+    for p in np.unique(deg):
+        members = np.nonzero(deg == p)[0]
+        kn = _Knots([items[i][0] for i in members], int(p), np.array([items[i][2] for i in members], np.int64))
+        lens = np.array([len(items[i][3]) for i in members], np.int64)
+        j = np.repeat(np.arange(len(members)), lens)
+        t = np.concatenate([items[i][3] for i in members])
+        span = kn.spans(j, t)
+        d = basis_ders(kn.flat, int(p), span, t, order)  # (k, r, N)
+        local = span - kn.start[j]
+        start = 0
+        for m, i in enumerate(members):
+            sl = slice(start, start + lens[m])
+            start += lens[m]
+            B = np.zeros((order + 1, lens[m], items[i][2]))
+            cols = local[sl][None, :] - p + np.arange(p + 1)[:, None]
+            B[:, np.arange(lens[m])[None, :], cols] = d[:, :, sl]
+            out[i] = B
+    return out
+
+
 class CurvePack:
     """NURBS curves (degree, knots, homogeneous control points (n, 4) each) packed for
     evaluation at scattered parameters, one pass per degree (`evaluate`)."""
@@ -216,4 +257,4 @@ class _Group:
                 self.kv.flat[sv + 1] - self.kv.flat[sv])
 
 
-__all__ = ["CurvePack", "SurfacePack"]
+__all__ = ["CurvePack", "SurfacePack", "basis_matrices", "grid_derivatives"]

@@ -381,8 +381,9 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     loops = []
     if default_outer:
         loops.append(rect if rect is not None else np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1], [u0, v0]]))
+    proj = _projected(b, s, [sg for segs in loops_segs for sg in segs if sg.space == "xyz"])
     for segs in loops_segs:
-        lp = _loop_points(b, segs, s, uvmap, None)
+        lp = _loop_points(b, segs, s, uvmap, None, proj)
         if len(lp) >= 4:
             loops.append(lp)
     # a B-rep loop runs counter-clockwise about its face's normal, so the face lies to its left in
@@ -398,9 +399,22 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     return segment(s, (P[:, 0].min(), P[:, 0].max(), P[:, 1].min(), P[:, 1].max()))
 
 
-def _loop_points(b: Builder, segs: list, s, uvmap, frame) -> np.ndarray:
-    """Closed uv polyline of a loop's segments, in the NURBS surface's parameters."""
+def _projected(b: Builder, s, segs: list) -> dict:
+    """The model-space segments of a face projected onto its surface s in one call
+    (`trim.project_points`): id(segment) -> (uv, distances)."""
     from ...trim import project_points
+
+    if not segs:
+        return {}
+    X = [b.sample(sg.pieces, None) * b.mm for sg in segs]
+    uv, dist = project_points(s, np.concatenate(X))
+    cut = np.cumsum([len(x) for x in X])[:-1]
+    return {id(sg): r for sg, r in zip(segs, zip(np.split(uv, cut), np.split(dist, cut)))}
+
+
+def _loop_points(b: Builder, segs: list, s, uvmap, frame, proj=None) -> np.ndarray:
+    """Closed uv polyline of a loop's segments, in the NURBS surface's parameters; model-space
+    segments projected onto s (or taken from `proj`, `_projected`'s results)."""
 
     chunks = []
     for seg in segs:
@@ -419,11 +433,10 @@ def _loop_points(b: Builder, segs: list, s, uvmap, frame) -> np.ndarray:
                 parts.append(uv)
             uv = np.concatenate(parts)
         else:
-            X = b.sample(seg.pieces, None) * b.mm
             if frame is not None:
-                uv = frame.uv(X)
+                uv = frame.uv(b.sample(seg.pieces, None) * b.mm)
             else:
-                uv, dist = project_points(s, X)
+                uv, dist = (proj or _projected(b, s, [seg]))[id(seg)]
                 lo, hi = s.bounds()
                 size = float(np.linalg.norm(hi - lo))
                 if dist.max() > 1e-2 * size:
