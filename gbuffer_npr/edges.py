@@ -354,7 +354,8 @@ def refine_crossings(crossings: dict, gb: GBuffer, pieces: np.ndarray, parts: np
     contour whose nearer pixel shows the piece's part at a depth within `_piece_depth_ok` of the
     piece's there; else the neighbour pair nearer the crossing (which lies within half a pixel
     beyond that pair's end: the true curve outside the mesh's chord) takes it, clamped, on the
-    same terms.
+    same terms.  Of several pieces a pair takes, the largest t stands (the GPU's atomic max: the
+    result does not depend on the order pieces run in).
     """
     H, W = gb.depth.shape
     if len(pieces) == 0:
@@ -370,6 +371,7 @@ def refine_crossings(crossings: dict, gb: GBuffer, pieces: np.ndarray, parts: np
         k0 = np.floor(along - 0.5).astype(np.int64)
         t0 = along - 0.5 - k0
         kinds, ts = crossings[f"kinds_{name}"], crossings[f"t_{name}"]
+        placed = np.full(ts.shape, -1.0, np.float32)  # of several pieces crossing a pair, the largest t
 
         def take(k, t, sel):
             """Pairs (line, k) for the crossings `sel` that take t: a mask over `sel`."""
@@ -390,7 +392,7 @@ def refine_crossings(crossings: dict, gb: GBuffer, pieces: np.ndarray, parts: np
             with np.errstate(invalid="ignore"):
                 ok &= (gb.id[rn, cn] == part) & _piece_depth_ok(zs[sel], zn, zi, zf, px)
             tq = np.floor(np.clip(t[ok], 0.0, 1.0) * np.float32(255) + np.float32(0.5)) / np.float32(255)
-            ts[r[ok], c[ok]] = tq.astype(np.float32)
+            np.maximum.at(placed, (r[ok], c[ok]), tq.astype(np.float32))
             return ok
 
         every = np.arange(len(seg))
@@ -398,6 +400,7 @@ def refine_crossings(crossings: dict, gb: GBuffer, pieces: np.ndarray, parts: np
         rest = every[~main]
         lower = t0[rest] < 0.5  # the nearer neighbour: the one before, else the one after
         take(np.where(lower, k0[rest] - 1, k0[rest] + 1), np.where(lower, t0[rest] + 1, t0[rest] - 1), rest)
+        ts[placed >= 0] = placed[placed >= 0]
     return crossings
 
 

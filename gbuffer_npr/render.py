@@ -24,7 +24,7 @@ TILE_REACH = 3  # the line radius the edge pass lists tiles for when not told (w
 PASS0 = 2  # first edge pass number (tile flags: 0 cleared, 1 written by line_tiles.frag)
 EDGES_UNIT = 6  # image unit of the edge bits in the line passes (lines.frag, line_tiles.frag)
 CROSS_UNITS = (6, 7)  # image units of the crossings (horizontal, vertical pairs): edges.frag, strokes_cells.frag
-PASS_BITS = 21  # crossings keep 11 of 32 bits for t and kinds, the pass number the rest
+PASS_BITS = 20  # crossings keep 12 of 32 bits for t, kinds and the placed flag, the pass number the rest
 BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
 
@@ -121,7 +121,7 @@ class Renderer:
         self._mesh: MeshEntry | None = None  # the mesh cache (`mesh_for`)
         self._edges_fbo = None
         self._edges_tex = None
-        self._cross = None  # (horizontal, vertical) crossing images, r32ui: t8 | kinds << 8 | pass << 11
+        self._cross = None  # (horizontal, vertical) crossing images, r32ui: t8 | kinds << 8 | placed << 11 | pass << 12
         self._cross_fbos = None
         self._cells_tex = None  # strokes: each dual cell's segments (strokes_cells.frag), rgba32ui
         self._cells_fbo = None
@@ -400,7 +400,7 @@ class Renderer:
     def _next_pass(self) -> None:
         """Number the edge pass about to run.  Tile flags and edge bits start cleared (0) and
         line_tiles.frag writes flags 0 or 1, so numbers start at PASS0 = 2; at 2^21 (the crossings
-        keep 11 of 32 bits) all three are cleared and numbering starts over."""
+        keep 12 of 32 bits) all three are cleared and numbering starts over."""
         self._pass_no += 1
         if self._pass_no >= 2**PASS_BITS:
             for f in (self._tiles_fbo, self._edges_fbo, *self._cross_fbos, *([self._cells_fbo] if self._cells_fbo else [])):
@@ -485,7 +485,7 @@ class Renderer:
         out = {}
         for name, tex in zip("hv", self._cross):
             a = np.frombuffer(tex.read(), dtype=np.uint32).reshape(H, W)[::-1]
-            live = (a >> 11) == self._pass_no
+            live = (a >> 12) == self._pass_no
             k = np.where(live, (a >> 8) & 7, 0).astype(np.uint8)
             out[f"t_{name}"] = np.where(k > 0, (a & 255).astype(np.float32) / np.float32(255), np.nan).astype(np.float32)
             out[f"kinds_{name}"] = k

@@ -5,7 +5,8 @@
 // Crossings (the strokes' input): for every pair (p, q) with a discontinuity, where between the
 // two pixel centres the line crosses, t in [0, 1] from p toward q, with the pair's kind bits:
 // pairs (x, x + (1, 0)) in u_cross_h at x, pairs (x, x - (0, 1)) (the next row down in the
-// contract's row order) in u_cross_v at x, each coded t8 | kinds << 8 | pass << 11.
+// contract's row order) in u_cross_v at x, each coded t8 | kinds << 8 | pass << 12 (bit 11: the
+// line pieces placed it, line_pieces.glsl).
 //   contour: g = n . v falls to 0 at a smooth silhouette like the square root of the distance,
 //     so g^2 is extrapolated linearly from the near pixel and its inner neighbour to its zero;
 //   crease or part line: the two sides' w (affine in the pixel position over a plane) are
@@ -42,7 +43,7 @@ layout(r32ui, binding = 0) uniform writeonly uimage2D u_edges_img;  // bits | pa
 // once (an atomic flag per tile set to this pass's number, then an append to line_list.glsl's
 // list: the flags need no clear); marked pixels are few
 layout(r32ui, binding = 1) uniform coherent uimage2D u_tiles_img;
-layout(r32ui, binding = 6) uniform writeonly uimage2D u_cross_h;  // t8 | kinds << 8 | pass << 11
+layout(r32ui, binding = 6) uniform writeonly uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
 layout(r32ui, binding = 7) uniform writeonly uimage2D u_cross_v;
 #include "line_list.glsl"
 uniform int u_reach;        // line search radius + 1 (a spilled bit lies one pixel away)
@@ -156,7 +157,7 @@ void main() {
     uint bits = r.x | l.y | d.x | u.y;
     // each pair's crossing is stored at its first pixel, by that pixel or, when it is
     // background (no fragment), by the foreground second pixel: one writer per texel
-    uint tag = u_pass << 11;
+    uint tag = u_pass << 12;
     if (cr != 0u) imageStore(u_cross_h, x, uvec4(cr | tag));
     if (!h_1.fg && cl != 0u) imageStore(u_cross_h, x - H, uvec4(cl | tag));
     if (cd != 0u) imageStore(u_cross_v, x, uvec4(cd | tag));

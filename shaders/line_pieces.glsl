@@ -8,7 +8,7 @@
 // beyond its end (the true curve outside the mesh's chord), takes it clamped, on the same terms.
 // gbuffer_npr/edges.py refine_crossings is the numpy mirror.
 // Needs gbuffer_fetch.glsl (part and depth images, u_size, u_ortho, u_focal).
-layout(r32ui, binding = 6) uniform uimage2D u_cross_h;  // t8 | kinds << 8 | pass << 11
+layout(r32ui, binding = 6) uniform uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
 layout(r32ui, binding = 7) uniform uimage2D u_cross_v;
 uniform uint u_pass;
 
@@ -19,7 +19,7 @@ bool refine_pair(ivec2 x, ivec2 dir, float t, float zs, uint part) {
     if (t < -0.5 || t > 1.5 || !inside(x) || !inside(x + dir)) return false;
     bool horizontal = dir.x != 0;
     uint code = horizontal ? imageLoad(u_cross_h, x).r : imageLoad(u_cross_v, x).r;
-    if ((code >> 11) != u_pass || ((code >> 8) & 1u) == 0u) return false;
+    if ((code >> 12) != u_pass || ((code >> 8) & 1u) == 0u) return false;
     uint ip = part_at(x), iq = part_at(x + dir);
     if (ip != part && iq != part) return false;
     float zp = ip != 0u ? depth_at(x) : 1.0 / 0.0, zq = iq != 0u ? depth_at(x + dir) : 1.0 / 0.0;
@@ -34,9 +34,11 @@ bool refine_pair(ivec2 x, ivec2 dir, float t, float zs, uint part) {
     float allow = 4.0 * (isinf(zi) ? 0.0 : abs(zn - zi)) + 4.0 * px;
     if (!isinf(zf)) allow = min(allow, 0.5 * (zf - zn));
     if (abs(zs - zn) > allow) return false;
-    uint c = (code & ~255u) | uint(clamp(t, 0.0, 1.0) * 255.0 + 0.5);
-    if (horizontal) imageStore(u_cross_h, x, uvec4(c));
-    else imageStore(u_cross_v, x, uvec4(c));
+    // placed (bit 11) beats the edge pass's own estimate, and of two pieces crossing one pair the
+    // larger t wins: an atomic max, so the result does not hang on the order pieces run in
+    uint c = (code & ~255u) | 2048u | uint(clamp(t, 0.0, 1.0) * 255.0 + 0.5);
+    if (horizontal) imageAtomicMax(u_cross_h, x, c);
+    else imageAtomicMax(u_cross_v, x, c);
     return true;
 }
 

@@ -16,12 +16,12 @@
 // lower-left corner) as four unorm8 (x: the first segment, y: the second), and in z the kinds of
 // both (k0 | k1 << 3, 0 for none) under the pass's number (<< 8): a cell this pass did not write,
 // or one with no segment, reads as empty.
-layout(r32ui, binding = 6) uniform readonly uimage2D u_cross_h;  // t8 | kinds << 8 | pass << 11
+layout(r32ui, binding = 6) uniform readonly uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
 layout(r32ui, binding = 7) uniform readonly uimage2D u_cross_v;
 uniform uint u_pass;            // the edge pass whose crossings count (older ones are stale)
 layout(location = 0) out uvec4 o_cell;
 
-uint kinds_of(uint e) { return (e >> 11) == u_pass ? ((e >> 8) & 7u) : 0u; }
+uint kinds_of(uint e) { return (e >> 12) == u_pass ? ((e >> 8) & 7u) : 0u; }
 float t_of(uint e) { return float(e & 255u) * (1.0 / 255.0); }
 
 
