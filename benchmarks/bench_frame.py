@@ -10,7 +10,12 @@ G-buffer, then the edge pass shading as it goes and the line pass; no readback),
 the GPU, 3 x --repeat frames back to back as in a render loop (not after the CPU reference's
 200 ms of numpy).  Medians.  numpy runs single-threaded (OPENBLAS_NUM_THREADS=1).
 
+`--strokes-ab N`: instead, the teapot's 1024 x 1024 frame drawn with strokes (the default) and with
+per-pixel lines (`--pixel-lines`), N interleaved pairs (each side 3 frames back to back, then
+ctx.finish; the order alternates), one renderer each: the median ratio and its interquartile range.
+
 usage: python benchmarks/bench_frame.py [--repeat 5] [--sizes 512,1024,2048] [--csv bench-out/frame.csv]
+       python benchmarks/bench_frame.py --strokes-ab 40 [--models teapot] [--sizes 1024]
 """
 from __future__ import annotations
 
@@ -79,12 +84,53 @@ def bench(ctx, scene, size, repeat):
     return {k: statistics.median(v) for k, v in rows.items()}, n_tri
 
 
+def strokes_ab(ctx, scene, size, pairs):
+    """Per-pair time ratios of the frame with strokes to the frame with per-pixel lines."""
+    from dataclasses import replace
+
+    import numpy as np
+
+    from gbuffer_npr.render import Renderer
+
+    cam = scene.resolved_camera(size)
+    sides = {}
+    for name, sub in (("strokes", True), ("pixel lines", False)):
+        r = Renderer(ctx)
+        st = replace(scene.style, subpixel_lines=sub)
+        for _ in range(3):  # warm-up: tessellation, upload, compiles
+            r.draw_frame(scene, cam, size, style=st)
+        ctx.finish()
+        sides[name] = (r, st)
+
+    def run(name):
+        r, st = sides[name]
+        t = time.perf_counter()
+        for _ in range(3):
+            r.draw_frame(scene, cam, size, style=st)
+        ctx.finish()
+        return (time.perf_counter() - t) / 3 * 1e3
+
+    ratios, ms = [], {"strokes": [], "pixel lines": []}
+    for i in range(pairs):
+        order = ("strokes", "pixel lines") if i % 2 == 0 else ("pixel lines", "strokes")
+        got = {name: run(name) for name in order}
+        for name in got:
+            ms[name].append(got[name])
+        ratios.append(got["strokes"] / got["pixel lines"])
+    for r, _ in sides.values():
+        r.release()
+    q1, q3 = np.percentile(ratios, [25, 75])
+    return statistics.median(ratios), q1, q3, {k: statistics.median(v) for k, v in ms.items()}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--sizes", default="512,1024,2048")
     ap.add_argument("--models", default=",".join(MODELS))
     ap.add_argument("--csv", default="bench-out/frame.csv")
+    ap.add_argument("--strokes-ab", type=int, default=0, metavar="PAIRS",
+                    help="strokes against per-pixel lines, PAIRS interleaved pairs (first model and size)")
     args = ap.parse_args(argv)
 
     from gbuffer_npr import load_scene
@@ -92,6 +138,14 @@ def main(argv=None):
 
     ctx = create_context()
     renderer = ctx.info.get("GL_RENDERER", "?")
+    if args.strokes_ab:
+        name, n = args.models.split(",")[0], int(args.sizes.split(",")[0])
+        med, q1, q3, ms = strokes_ab(ctx, load_scene(model_path(name)), (n, n), args.strokes_ab)
+        print(f"{name} {n}x{n}: strokes / per-pixel lines, median of {args.strokes_ab} interleaved pairs "
+              f"{med:.3f} (IQR {q1:.3f}-{q3:.3f}); median ms: strokes {ms['strokes']:.1f}, "
+              f"per-pixel lines {ms['pixel lines']:.1f}; GL_RENDERER = {renderer}")
+        ctx.release()
+        return
     results = []
     for name in args.models.split(","):
         scene = load_scene(model_path(name))
