@@ -10,7 +10,8 @@ three-quarter view, at SIZE px.
 
 * ours: `geometric_lines(..., visibility="exact")` per view, its view-independent model
   (`LineModel.build` and the intersection curves) built once and reported apart (model_s); peak
-  memory of the view (tracemalloc, numpy's allocations included).
+  memory of the view (tracemalloc, numpy's allocations included) from one more run of it, apart
+  from the timed ones (tracing every allocation slows numpy code several times over).
 * peers: each (algorithm, model, view) in its own subprocess with a time limit (`--peer-timeout`,
   seconds), so a hang is a row ('timeout'), not a stall; the time is the HLR computation
   (projector, Update, the visible-edge extraction), not the file reading; PolyAlgo's mesh
@@ -19,10 +20,15 @@ three-quarter view, at SIZE px.
   and the coverage of the true visible curve (fraction within 0.25 px); for the other models the
   symmetric disagreement (p99, px) between the peer's visible lines and ours, marked 'vs ours'
   (no truth there).
-* timing rules: OPENBLAS_NUM_THREADS=1, medians of `--repeats` interleaved repeats (ours and the
-  peers alternate per repeat); ratios are peer time / our time in the same run.
+* baseline (`--baseline REV`): our exact visibility as of git revision REV (its
+  `silhouettes/hlr.py`, loaded beside the working one) on the same views, a row 'ours@REV'
+  interleaved with the others: before and after a change in one run.
+* timing rules: OPENBLAS_NUM_THREADS=1, medians of `--repeats` interleaved repeats (ours, the
+  baseline and the peers alternate per repeat); ratios are the method's time / our time in the
+  same run.
 
     python benchmarks/bench_hlr.py [--quick] [--out bench-hlr] [--peer-timeout 120] [--repeats 3]
+                                   [--models torus,teapot] [--baseline HEAD~1]
 """
 from __future__ import annotations
 
@@ -84,7 +90,29 @@ def views(scene, n: int):
 
 
 # ---------------------------------------------------------------------------- ours
-def ours(scene, cams, repeats_hint=1):
+HLR_NAMES = ("RayCaster", "exact_visibility", "neighbour_pairs", "silhouette_project")
+
+
+def baseline_hlr(rev: str):
+    """gbuffer_npr/silhouettes/hlr.py as of git revision rev, as a module beside the working one."""
+    import types
+
+    src = subprocess.run(["git", "show", f"{rev}:gbuffer_npr/silhouettes/hlr.py"], cwd=ROOT, capture_output=True,
+                         text=True, check=True).stdout
+    name = "gbuffer_npr.silhouettes._hlr_baseline"
+    mod = types.ModuleType(name)
+    mod.__package__ = "gbuffer_npr.silhouettes"
+    sys.modules[name] = mod
+    exec(compile(src, f"{rev}:gbuffer_npr/silhouettes/hlr.py", "exec"), mod.__dict__)
+    return mod
+
+
+def ours(scene, cams):
+    """Our view-independent model (timed) and a function running one view, run(cam,
+    hlr_module=None, memory=False) -> (time, peak memory or None, curves, camera); hlr_module:
+    exact visibility from this module (`baseline_hlr`) instead of the working one; memory: the
+    peak traced instead of the time (nan)."""
+    import gbuffer_npr.silhouettes as sil
     from gbuffer_npr.silhouettes import LineModel, default_level, geometric_lines, intersection_curves
 
     cam0 = scene.resolved_camera(SIZE, cams[0])
@@ -93,15 +121,25 @@ def ours(scene, cams, repeats_hint=1):
     model.intersections = intersection_curves(scene)  # view-independent, cached on the model
     t_model = time.perf_counter() - t
 
-    def run(cam):
+    def run(cam, hlr_module=None, memory=False):
         cam = scene.resolved_camera(SIZE, cam)
-        tracemalloc.start()
-        t0 = time.perf_counter()
-        curves = geometric_lines(scene, cam, SIZE, model=model)
-        dt = time.perf_counter() - t0
-        peak = tracemalloc.get_traced_memory()[1]
-        tracemalloc.stop()
-        return dt, peak, curves, cam
+        saved = {k: getattr(sil, k) for k in HLR_NAMES}
+        if hlr_module is not None:
+            for k in HLR_NAMES:
+                setattr(sil, k, getattr(hlr_module, k))
+        if memory:
+            tracemalloc.start()
+        try:
+            t0 = time.perf_counter()
+            curves = geometric_lines(scene, cam, SIZE, model=model)
+            dt = time.perf_counter() - t0
+            peak = tracemalloc.get_traced_memory()[1] if memory else None
+        finally:
+            if memory:
+                tracemalloc.stop()
+            for k, v in saved.items():
+                setattr(sil, k, v)
+        return (np.nan if memory else dt), peak, curves, cam
     return t_model, run
 
 
@@ -366,6 +404,7 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--views", type=int, default=3)
     ap.add_argument("--models", default="", help="comma-separated subset of the model names")
+    ap.add_argument("--baseline", default="", metavar="REV", help="also time our exact visibility as of git REV")
     ap.add_argument("--peer-child", nargs=5, metavar=("ALGO", "NAME", "PATH", "CAMERA", "OUT"))
     args = ap.parse_args(argv)
     if args.peer_child:
@@ -378,6 +417,8 @@ def main(argv=None):
     nviews = 1 if args.quick else args.views
     rows = []
     chosen = [m for m in args.models.split(",") if m]
+    base_mod = baseline_hlr(args.baseline) if args.baseline else None
+    base = f"ours@{args.baseline}" if args.baseline else None
     for name, path in model_paths(args.quick).items():
         if chosen and name not in chosen:
             continue
@@ -385,16 +426,18 @@ def main(argv=None):
         cams = views(scene, nviews)
         t_model, run = ours(scene, cams)
         print(f"{name}: {len(scene.surfaces)} surfaces, model {t_model:.2f} s", flush=True)
+        methods = ["ours"] + ([base] if base else []) + ["HLRBRep_Algo", "HLRBRep_PolyAlgo"]
         for vi, cam in enumerate(cams):
-            times = {"ours": [], "HLRBRep_Algo": [], "HLRBRep_PolyAlgo": []}
+            times = {m: [] for m in methods}
             status = {}
             lines = {}
-            mem = 0
-            for _ in range(repeats):  # interleaved: ours, then each peer, per repeat
-                dt, peak, curves, rcam = run(cam)
-                times["ours"].append(dt)
-                mem = max(mem, peak)
-                lines["ours"] = visible_polylines(curves)
+            ourselves = [("ours", None)] + ([(base, base_mod)] if base else [])
+            mem = {m: run(cam, mod, memory=True)[1] for m, mod in ourselves}
+            for _ in range(repeats):  # interleaved: ours, the baseline, then each peer, per repeat
+                for m, mod in ourselves:
+                    dt, _, curves, rcam = run(cam, mod)
+                    times[m].append(dt)
+                    lines[m] = visible_polylines(curves)
                 for algo in ("HLRBRep_Algo", "HLRBRep_PolyAlgo"):
                     if status.get(algo, "ok") != "ok":
                         continue  # a peer that timed out or failed is not retried
@@ -405,8 +448,8 @@ def main(argv=None):
                         lines[algo] = ln
             truth = torus_truth(rcam) if name == "torus" else None
             t_ours = float(np.median(times["ours"]))
-            for method in ("ours", "HLRBRep_Algo", "HLRBRep_PolyAlgo"):
-                st = "ok" if method == "ours" else status.get(method, "ok")
+            for method in methods:
+                st = status.get(method, "ok")
                 t = float(np.median(times[method])) if times[method] else np.nan
                 if truth is not None:
                     err = error_row(lines.get(method, []), truth, True)
@@ -417,7 +460,7 @@ def main(argv=None):
                 row = dict(model=name, surfaces=len(scene.surfaces), view=vi, method=method, status=st,
                            time_s=t, ratio_to_ours=t / t_ours if np.isfinite(t) else np.nan,
                            model_s=t_model if method == "ours" else np.nan,
-                           peak_mb=mem / 2**20 if method == "ours" else np.nan, **err)
+                           peak_mb=mem[method] / 2**20 if method in mem else np.nan, **err)
                 rows.append(row)
                 print("  " + " ".join(f"{k}={v:.4g}" if isinstance(v, float) else f"{k}={v}" for k, v in row.items()),
                       flush=True)

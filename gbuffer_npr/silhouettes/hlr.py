@@ -32,9 +32,9 @@ For every line point P the eye ray through P is intersected with the surfaces th
    pixel sizes at P's depth: scale-free;
 5. the quantitative invisibility (QI) of P is the number of distinct hits in front of it (hits
    closer than `SELF_PX` pixel sizes in depth are one layer: two faces meeting on an edge, the
-   same root found from two triangles).  A point where a layer decided on the tessellation lies
-   within its depth tolerance of another hit cannot be counted so, and is cast again with every
-   candidate refined.
+   same root found from two triangles).  A layer decided on the tessellation that lies within
+   its depth tolerance of another hit is refined as well, so that the two are told apart by
+   their roots.
 
 Visibility changes between consecutive line points (QI differs) are then located by a
 `SEARCH_K`-ary search along the curve's own parameter, every probe put back on the true curve (a
@@ -52,6 +52,8 @@ ACM National Conference 1967.
 """
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ..errors import InputError
@@ -59,14 +61,15 @@ from ..errors import InputError
 SELF_PX = 1e-3  # a hit this close to P (pixel sizes at its depth) is P itself
 OWN_PX = 0.5  # on P's own surfaces: a hit this close is the same fold (tangent ray at a silhouette)
 RESIDUAL_PX = 1e-5  # a refined root is on the ray to this (pixel sizes): near misses of a fold are no root
-SEARCH_K = 16  # the bracket is cut into this many pieces a round (16-ary search)
+SEARCH_K = 8  # the bracket is cut into this many pieces a round (8-ary search)
 TRANSITION_PX = 0.005  # bisection bracket in the image (each run ends within this of the true change)
 MAX_ROUNDS = 16  # search rounds per pass at most
 NEWTON_ITERS = 30
-GIVE_UP_ITER, GIVE_UP_PX = 6, 2.0  # a ray this far off its surface after this many iterations misses it
+GIVE_UP_ITER, GIVE_UP_PX = 3, 2.0  # a ray this far off its surface after this many iterations misses it
 NEAR_ROOT_PX = 64.0  # the quadric's second root is sought up to this far (pixel sizes) in front
 SEED_BEHIND = 1e-2  # candidates whose seed lies this fraction of P's depth behind it are dropped
 MAX_PAIRS = 8_000_000  # candidate pairs per batch (memory: ~100 bytes a pair)
+MAX_RECAST = 4  # rounds of refining layers decided on seeds that lie too close to another hit
 STALL = 0.9  # Newton: a ray off its surface whose residual shrinks less than this an iteration misses it
 CELL_FACTOR = 2.0  # candidate grid cells: this times the triangles' median extent
 SHEET_PX = 1.5  # a pair is decided on the tessellation beyond this from its sheet's boundary (pixels)
@@ -113,20 +116,84 @@ def _bern_pair(n: int, t: np.ndarray) -> np.ndarray:
     return out
 
 
+class _PatchIds:
+    """A SrfNode seen with patch numbers in place of its patches: its `locate` then gives each
+    point's patch number (and gathers no patch)."""
+
+    def __init__(self, sn):
+        self._sn = sn
+        self.bez = np.arange(len(sn.bez))
+
+    def __getattr__(self, name):
+        return getattr(self._sn, name)
+
+
+class _DegreeNets:
+    """A SrfNode's Bezier patches at their surfaces' own degrees, one stack per degree pair: the
+    SrfNode holds every patch elevated to the largest degrees of the scene, and one high-degree
+    surface would make every evaluation pay for them.  Each patch is recovered exactly (a
+    polynomial of its own degree) by collocation at Chebyshev points."""
+
+    def __init__(self, sn):
+        from .srfnode import _collocation_inverse, bernstein
+
+        self.ids = _PatchIds(sn)
+        ns = len(sn.surfaces)
+        deg = np.array([(s.degree_u, s.degree_v) for s in sn.surfaces], np.int64).reshape(-1, 2)
+        pairs, self.group = np.unique(deg, axis=0, return_inverse=True)
+        self.group = self.group.ravel()
+        self.degrees = [tuple(int(x) for x in d) for d in pairs]
+        npatch = np.diff(sn.patch_off)
+        owner = np.repeat(np.arange(ns), npatch)
+        self.local = np.zeros(len(sn.bez), np.int64)  # each patch's row in its group's stack
+        self.nets = []
+        for g, (p, q) in enumerate(self.degrees):
+            rows = np.nonzero(self.group[owner] == g)[0]
+            self.local[rows] = np.arange(len(rows))
+            if (p, q) == (sn.max_p, sn.max_q):
+                self.nets.append(sn.bez[rows])
+                continue
+            su, iu = _collocation_inverse(p)
+            sv, iv = _collocation_inverse(q)
+            Bu, Bv = bernstein(sn.max_p, su), bernstein(sn.max_q, sv)  # elevated basis at the points
+            vals = np.einsum("ia,kabc,jb->kijc", Bu, sn.bez[rows], Bv, optimize=True)
+            self.nets.append(np.einsum("ai,kijc,bj->kabc", iu, vals, iv, optimize=True))
+
+
+_NETS = weakref.WeakKeyDictionary()
+
+
+def _degree_nets(sn) -> _DegreeNets:
+    nets = _NETS.get(sn)
+    if nets is None:
+        nets = _NETS[sn] = _DegreeNets(sn)
+    return nets
+
+
 def eval_derivs(sn, surf, u, v):
     """Points and first partial derivatives (S, S_u, S_v), each (n, 3), at scattered
-    (surface, u, v), all surfaces at once, from the SrfNode's stacked Bezier patches."""
-    G, s, t, gu, gv = sn.locate(surf, u, v)  # G (m, p+1, q+1, 4)
-    m, pa, qb = G.shape[0], G.shape[1], G.shape[2]
-    Bu2 = _bern_pair(sn.max_p, s)  # (m, 2, p+1)
-    Bv2 = _bern_pair(sn.max_q, t).transpose(0, 2, 1)  # (m, q+1, 2)
-    T = np.matmul(Bu2, G.reshape(m, pa, qb * 4)).reshape(m, 2, qb, 4)  # sum over u
-    R = np.matmul(T.transpose(0, 1, 3, 2), Bv2[:, None])  # (m, 2, 4, 2): [u-order, k, v-order]
-    H, Hu, Hv = R[:, 0, :, 0], R[:, 1, :, 0], R[:, 0, :, 1]
-    w = H[:, 3:]
-    X = H[:, :3] / w
-    Su = (Hu[:, :3] - Hu[:, 3:] * X) / (w * sn.uwidth[gu][:, None])
-    Sv = (Hv[:, :3] - Hv[:, 3:] * X) / (w * sn.vwidth[gv][:, None])
+    (surface, u, v), all surfaces at once, from the SrfNode's Bezier patches (at each surface's
+    own degrees: one pass per degree pair)."""
+    surf = np.asarray(surf, np.int64)
+    D = _degree_nets(sn)
+    pid, s, t, gu, gv = type(sn).locate(D.ids, surf, u, v)
+    grp = D.group[surf]
+    m = len(surf)
+    H = np.empty((m, 3, 4))  # homogeneous value, d/ds, d/dt
+    for g in np.unique(grp):
+        k = np.nonzero(grp == g)[0] if len(D.degrees) > 1 else slice(None)
+        p, q = D.degrees[g]
+        G = D.nets[g][D.local[pid[k]]]  # (mk, p+1, q+1, 4)
+        mk = G.shape[0]
+        Bu2 = _bern_pair(p, s[k])  # (mk, 2, p+1)
+        Bv2 = _bern_pair(q, t[k]).transpose(0, 2, 1)  # (mk, q+1, 2)
+        T = np.matmul(Bu2, G.reshape(mk, p + 1, (q + 1) * 4)).reshape(mk, 2, q + 1, 4)  # sum over u
+        R = np.matmul(T.transpose(0, 1, 3, 2), Bv2[:, None])  # (mk, 2, 4, 2): [u-order, k, v-order]
+        H[k, 0], H[k, 1], H[k, 2] = R[:, 0, :, 0], R[:, 1, :, 0], R[:, 0, :, 1]
+    w = H[:, 0, 3:]
+    X = H[:, 0, :3] / w
+    Su = (H[:, 1, :3] - H[:, 1, 3:] * X) / (w * sn.uwidth[gu][:, None])
+    Sv = (H[:, 2, :3] - H[:, 2, 3:] * X) / (w * sn.vwidth[gv][:, None])
     return X, Su, Sv
 
 
@@ -238,6 +305,9 @@ class RayCaster:
         self.tsurf = mesh.surface[T[:, 0]].astype(np.int64) - 1
         tuv = mesh.uv[T]
         self.tuv_ext = tuv.max(1) - tuv.min(1)  # (m, 2) each triangle's parameter extent
+        # chordal error (pixels) per triangle: the tessellation's, none on a planar surface
+        ns_mesh = int(self.tsurf.max()) + 1 if len(T) else 0
+        self.tchord = np.where(_planar(mesh, ns_mesh)[self.tsurf], 0.0, self.tess_px) if len(T) else np.zeros(0)
         # |cos| between each triangle's plane normal and the eye ray through its centroid: the
         # depth of a seed is uncertain by the chordal error over it
         P0, P1, P2 = (mesh.positions[T[:, k]] for k in range(3))
@@ -389,8 +459,9 @@ class RayCaster:
         sheet (so the surface there has one root near the seed, within the chordal error over
         |cos| of the triangle's slope), a seed surely in front is a layer, one surely behind is
         none, and one at the point's own depth on a surface the point lies on is the point
-        itself; every other pair is refined on the NURBS.  A point whose layers from seeds and
-        refined roots cannot be told apart in depth is cast again with every pair refined.
+        itself; every other pair is refined on the NURBS.  A layer from a seed that another hit
+        of the point lies within the two depth tolerances of is refined too, so that the layers
+        are told apart by their roots.
         """
         xyz = np.asarray(xyz, float).reshape(-1, 3)
         n = len(xyz)
@@ -418,16 +489,19 @@ class RayCaster:
                   own_uv=None if own_uv is None else np.asarray(own_uv, float),
                   other_uv=None if (other is None or other_uv is None) else np.asarray(other_uv, float))
         roots = [] if own_uv is None else [(own, own_uv), (other, other_uv)]
-        hp, hz, ht = self._cast_batched(idx, cid, pt, fast=True)
+        hp, hz, ht, sid, seeds = self._cast_batched(idx, cid, pt)
         h1, z1 = self._point_roots(idx, roots, pt)
-        hp, hz, ht = np.r_[hp, h1], np.r_[hz, z1], np.r_[ht, np.zeros(len(h1))]
-        redo = self._ambiguous(hp, hz, ht)
-        if len(redo):
-            keep = ~np.isin(hp, redo)
-            sel = idx[np.isin(idx, redo)]
-            h2, z2, t2 = self._cast_batched(sel, cid[np.isin(idx, redo)], pt, fast=False)
-            h3, z3 = self._point_roots(sel, roots, pt)
-            hp, hz, ht = np.r_[hp[keep], h2, h3], np.r_[hz[keep], z2, z3], np.r_[ht[keep], t2, np.zeros(len(h3))]
+        hp, hz, ht, sid = np.r_[hp, h1], np.r_[hz, z1], np.r_[ht, np.zeros(len(h1))], np.r_[sid, np.full(len(h1), -1)]
+        for _ in range(MAX_RECAST):
+            # layers from seeds that another hit lies within their tolerance of: refined
+            amb = self._ambiguous(hp, hz, ht)
+            if not amb.any():
+                break
+            s = sid[amb]
+            h2, z2 = self._solve(*(c[s] for c in seeds), pt)
+            keep = ~amb
+            hp, hz, ht = np.r_[hp[keep], h2], np.r_[hz[keep], z2], np.r_[ht[keep], np.zeros(len(h2))]
+            sid = np.r_[sid[keep], np.full(len(h2), -1)]
         if len(hp):
             order = np.lexsort((hz, hp))
             hp, hz, ht = hp[order], hz[order], ht[order]
@@ -455,45 +529,49 @@ class RayCaster:
         return np.concatenate(hp), np.concatenate(hz)
 
     def _ambiguous(self, hp, hz, ht):
-        """Points whose hits include a seed (tolerance ht > 0) that another hit of the point lies
+        """Mask of the hits decided on seeds (tolerance ht > 0) that another hit of the point lies
         within the two tolerances of, unless both are seeds at one depth (a shared edge or
-        vertex of the tessellation): the layers cannot be counted from the seeds."""
-        sure = ht > 0
-        if not sure.any():
-            return np.zeros(0, np.int64)
+        vertex of the tessellation): their layers cannot be told apart from the seeds."""
+        out = np.zeros(len(hp), bool)
+        if not (ht > 0).any():
+            return out
         order = np.lexsort((hz, hp))
-        hp, hz, ht, sure = hp[order], hz[order], ht[order], sure[order]
-        dz = hz[1:] - hz[:-1]
-        same = hp[1:] == hp[:-1]
-        tied = sure[1:] & sure[:-1] & (dz <= 1e-9 * (np.abs(hz[1:]) + 1.0))
-        close = same & ~tied & (sure[1:] | sure[:-1]) & (dz <= ht[1:] + ht[:-1])
-        return np.unique(hp[1:][close])
+        p, z, t = hp[order], hz[order], ht[order]
+        sure = t > 0
+        dz = z[1:] - z[:-1]
+        tied = sure[1:] & sure[:-1] & (dz <= 1e-9 * (np.abs(z[1:]) + 1.0))
+        close = (p[1:] == p[:-1]) & ~tied & (sure[1:] | sure[:-1]) & (dz <= t[1:] + t[:-1])
+        out[order[1:][close & sure[1:]]] = True
+        out[order[:-1][close & sure[:-1]]] = True
+        return out
 
-    def _cast_batched(self, idx, cid, pt, fast):
+    def _cast_batched(self, idx, cid, pt):
         """`_cast` over the points idx (cells cid) in batches of at most MAX_PAIRS pairs: the
-        hits (point, depth, seed tolerance: 0 for refined roots)."""
+        hits (point, depth, seed tolerance: 0 for refined roots, index into the seeds: -1 for
+        refined roots) and the seeds of the hits decided on the tessellation (tri, point, uv,
+        depth, pixel size, surface)."""
         cnt = self.cell_start[cid + 1] - self.cell_start[cid]
         csum = np.cumsum(cnt)
         bounds = np.searchsorted(csum, np.arange(0, csum[-1] + MAX_PAIRS, MAX_PAIRS)[1:], side="left")
         a0 = 0
-        hp, hz, ht = [np.zeros(0, np.int64)], [np.zeros(0)], [np.zeros(0)]
+        out = []
         for a1 in np.unique(np.minimum(np.r_[bounds + 1, len(idx)], len(idx))):
             if a1 <= a0:
                 continue
-            sl = slice(a0, a1)
-            h = self._cast(idx[sl], cid[sl], cnt[sl], pt, fast)
-            hp.append(h[0])
-            hz.append(h[1])
-            ht.append(h[2])
+            out.append(self._cast(idx[a0:a1], cid[a0:a1], cnt[a0:a1], pt))
             a0 = a1
-        return np.concatenate(hp), np.concatenate(hz), np.concatenate(ht)
+        off = np.cumsum([0] + [len(o[4][0]) for o in out])[:-1]
+        cat = np.concatenate
+        hp, hz, ht = (cat([o[k] for o in out]) for k in range(3))
+        sid = cat([np.where(o[3] >= 0, o[3] + f, -1) for o, f in zip(out, off)])
+        seeds = tuple(cat([o[4][k] for o in out]) for k in range(6))
+        return hp, hz, ht, sid, seeds
 
-    def _cast(self, pts, cid, cnt, pt, fast):
-        """Hits (point index, view depth, seed tolerance: 0 for refined roots) in front of the
-        points `pts`.  fast: pairs clear on the tessellation are decided there (`qi`); else every
-        pair is refined."""
+    def _cast(self, pts, cid, cnt, pt):
+        """Hits in front of the points `pts` (`_cast_batched`): pairs clear on the tessellation
+        decided there (`qi`), the others refined."""
         H = self.size[1]
-        p, pv, zp, own = pt["p"], pt["pv"], pt["zp"], pt["fold"]
+        p, zp = pt["p"], pt["zp"]
         rep = np.repeat(np.arange(len(pts)), cnt)
         off = np.arange(cnt.sum()) - np.repeat(np.cumsum(cnt) - cnt, cnt)
         tri = self.cell_tri[self.cell_start[cid][rep] + off]
@@ -531,29 +609,34 @@ class RayCaster:
         psz = self.cam.pixel_size_at(zp[pi], H)
         surf = self.tsurf[tri]
         uv = np.einsum("ij,ijk->ik", wgt, self.vuv[vert])
-        sure_p = np.zeros(0, np.int64)
-        sure_z = sure_t = np.zeros(0)
-        if fast:
-            # pairs clear of their sheet's boundary: one root near the seed, within tolz in depth
-            cos = self.tcos[tri]
-            ps = self.cam.pixel_size_at(np.minimum(zseed, zp[pi]), H)
-            with np.errstate(divide="ignore"):
-                tolz = np.where(cos > COS_MIN, DEPTH_CHORD * self.tess_px / cos + DEPTH_PX, np.inf) * ps
-                reach = np.where(cos > COS_MIN, REACH * SHEET_PX / cos + DEPTH_PX, np.inf) * ps + tolz
-            bnear, fnear = self._boundary_near(self._near_sheets(p[pts], cid), loc * self.nsheet + self.sheet[tri],
-                                               zseed, reach)
-            clear = strict & ~bnear
-            behind = clear & (zseed - tolz > zp[pi])
-            infront = clear & (zseed + tolz < zp[pi])
-            mine = self._on_own(surf, pi, pt)
-            # the point itself: a seed at its depth on a surface it lies on, clear, or on no fold
-            # and where the point's own parameters are (beside an open boundary through it)
-            at_zp = ~pt["tangent"][pi] & (np.abs(zseed - zp[pi]) <= tolz)
-            itself = at_zp & ((clear & mine) | (~fnear & self._at_own_uv(surf, pi, uv, tri, pt)))
-            exact = ~(behind | infront | itself)
-            sure_p, sure_z, sure_t = pi[infront], zseed[infront], tolz[infront]
-            sel = np.nonzero(exact)[0]
-            tri, pi, uv, zseed, psz, surf = tri[sel], pi[sel], uv[sel], zseed[sel], psz[sel], surf[sel]
+        # pairs clear of their sheet's boundary: one root near the seed, within tolz in depth
+        cos = self.tcos[tri]
+        ps = self.cam.pixel_size_at(np.minimum(zseed, zp[pi]), H)
+        chord = self.tchord[tri]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            tolz = np.where(chord == 0, DEPTH_PX, np.where(cos > COS_MIN, DEPTH_CHORD * chord / cos + DEPTH_PX, np.inf)) * ps
+            reach = (REACH * SHEET_PX / np.maximum(cos, 1e-300) + DEPTH_PX) * ps + tolz
+        bnear, fnear = self._boundary_near(self._near_sheets(p[pts], cid), loc * self.nsheet + self.sheet[tri],
+                                           zseed, reach)
+        clear = strict & ~bnear
+        behind = clear & (zseed - tolz > zp[pi])
+        infront = clear & (zseed + tolz < zp[pi])
+        # the point itself: a seed at its depth on a surface it lies on (or an edge neighbour of
+        # one), clear; or on no fold where the point's own parameters are (beside an open
+        # boundary through the point)
+        at_zp = ~pt["tangent"][pi] & (np.abs(zseed - zp[pi]) <= tolz)
+        itself = at_zp & ((clear & self._on_own(surf, pi, pt, self.nbr)) | (~fnear & self._at_own_uv(surf, pi, uv, tri, pt)))
+        s = np.nonzero(infront)[0]
+        seeds = (tri[s], pi[s], uv[s], zseed[s], psz[s], surf[s])
+        e = np.nonzero(~(behind | infront | itself))[0]
+        hp, hz = self._solve(tri[e], pi[e], uv[e], zseed[e], psz[e], surf[e], pt)
+        sid = np.r_[np.full(len(hp), -1), np.arange(len(s))]
+        return np.r_[hp, pi[s]], np.r_[hz, zseed[s]], np.r_[np.zeros(len(hp)), tolz[s]], sid, seeds
+
+    def _solve(self, tri, pi, uv, zseed, psz, surf, pt):
+        """Candidates refined on the NURBS: the hits (point, depth) in front of their points, and
+        the second root near each."""
+        pv, zp, own = pt["pv"], pt["zp"], pt["fold"]
         # seeds well behind the point cannot hide it (chordal error and margin allowance)
         front = zseed < zp[pi] * (1.0 + SEED_BEHIND) + 8.0 * psz
         tri, pi, uv, zseed, psz, surf = tri[front], pi[front], uv[front], zseed[front], psz[front], surf[front]
@@ -579,10 +662,7 @@ class RayCaster:
         sel = sel[_inside_trims(self.surfaces, surf[sel], uv[sel])]
         # the second root of each hit near a fold of its surface
         p2, z2 = self._near_root(pi[sel], surf[sel], uv[sel], pv, zp, zref=zh[sel], fold=mine[sel])
-        hp = np.r_[pi[sel], p2, sure_p]
-        hz = np.r_[zh[sel], z2, sure_z]
-        ht = np.r_[np.zeros(len(sel) + len(p2)), sure_t]
-        return hp, hz, ht
+        return np.r_[pi[sel], p2], np.r_[zh[sel], z2]
 
     def _at_own_uv(self, surf, pi, uv, tri, pt):
         """Whether each pair's seed lies on the point's own surface (or its second one) within
@@ -595,13 +675,13 @@ class RayCaster:
             out |= (surf == sf[pi]) & np.all(np.abs(uv - uvs[pi]) <= ext, 1)
         return out
 
-    def _on_own(self, surf, pi, pt):
-        """Whether each pair's surface is one its point lies on (own or other) or an edge
-        neighbour of one."""
+    def _on_own(self, surf, pi, pt, nbr):
+        """Whether each pair's surface is one its point lies on (own or other) or a neighbour of
+        one in `nbr` (a boolean surface matrix; None: the surfaces themselves)."""
         own, oth = pt["own"][pi], pt["other"][pi]
-        if self.nbr is not None:
-            return (self.nbr[surf, np.maximum(own, 0)] & (own >= 0)) | (self.nbr[surf, np.maximum(oth, 0)] & (oth >= 0))
-        return (surf == own) | (surf == oth)
+        if nbr is not None:
+            return (nbr[surf, np.maximum(own, 0)] & (own >= 0)) | (nbr[surf, np.maximum(oth, 0)] & (oth >= 0))
+        return ((surf == own) & (own >= 0)) | ((surf == oth) & (oth >= 0))
 
     def _near_root(self, pts, surf, uv, pv, zp, zref=None, fold=None):
         """The eye ray's other root on a surface near a known one (at uv, depth zref: by default
@@ -718,6 +798,21 @@ def _lm_step(a, b, c, F):
     return np.where(np.isfinite(step), step, 0.0)
 
 
+def _planar(mesh, ns) -> np.ndarray:
+    """(ns,) bool: the surface's tessellation vertices all have one normal (to 1e-12), so the
+    surface is a plane and its triangles lie on it."""
+    sf = mesh.surface.astype(np.int64) - 1
+    N = np.asarray(mesh.normals, float)
+    ok = (sf >= 0) & (sf < ns)
+    sf, N = sf[ok], N[ok]
+    first = np.full(ns, -1, np.int64)
+    first[sf[::-1]] = np.arange(len(sf))[::-1]
+    dev = np.zeros(ns)
+    if len(sf):
+        np.maximum.at(dev, sf, np.linalg.norm(N - N[first[sf]], axis=1))
+    return (first >= 0) & (dev <= 1e-12)
+
+
 def _weld(P) -> np.ndarray:
     """One id per distinct vertex position, positions matched on a grid of WELD_REL of the
     extent (a pair straddling a grid line stays apart: a chance of about its distance over the
@@ -779,55 +874,18 @@ def silhouette_project(sn, cam, surf, uv, iters: int = 5):
 
 
 def refine_intersection(sn, sa, sb, uva, uvb, X0, tangent, iters: int = 12):
-    """Newton on S_a(uva) = S_b(uvb) for points near a curve of both surfaces (per point
-    surfaces sa, sb), vectorised over all surface pairs: `intersections.refine`'s equations.
+    """`intersections.refine` for points of many surface pairs at once (per point surfaces sa,
+    sb), evaluated on the SrfNode's patches; a point stops once its step is below 1e-13 of the
+    parameter ranges.  Returns uva, uvb."""
+    from .intersections import newton_on_both
 
-    The 4th equation holds (S_a - X0) . tangent = 0 (the plane through the seed normal to the
-    curve); where a parameter would leave its domain it is held on the boundary instead.  A
-    point stops once its step is below 1e-13 of the parameter ranges.  Returns uva, uvb."""
-    x = np.concatenate([uva, uvb], 1).astype(float)
-    n = len(x)
+    def derivs(x, rows):
+        return (*eval_derivs(sn, sa[rows], x[:, 0], x[:, 1]), *eval_derivs(sn, sb[rows], x[:, 2], x[:, 3]))
+
     lo = np.concatenate([sn.dom[sa][:, [0, 2]], sn.dom[sb][:, [0, 2]]], 1)
     hi = np.concatenate([sn.dom[sa][:, [1, 3]], sn.dom[sb][:, [1, 3]]], 1)
-    span = np.maximum(hi - lo, 1e-300)
-    fixed = np.full(n, -1)  # the parameter held on its boundary, per point
-    fval = np.zeros(n)
-    act = np.arange(n)
-    for _ in range(iters):
-        if len(act) == 0:
-            break
-        xa = x[act]
-        Pa, Pau, Pav = eval_derivs(sn, sa[act], xa[:, 0], xa[:, 1])
-        Pb, Pbu, Pbv = eval_derivs(sn, sb[act], xa[:, 2], xa[:, 3])
-        m = len(act)
-        J = np.zeros((m, 4, 4))
-        J[:, :3, 0], J[:, :3, 1], J[:, :3, 2], J[:, :3, 3] = Pau, Pav, -Pbu, -Pbv
-        rhs = np.zeros((m, 4))
-        rhs[:, :3] = Pb - Pa
-        fx = fixed[act]
-        plane = fx < 0
-        tg = tangent[act]
-        J[:, 3, 0] = np.where(plane, np.einsum("ij,ij->i", Pau, tg), 0.0)
-        J[:, 3, 1] = np.where(plane, np.einsum("ij,ij->i", Pav, tg), 0.0)
-        rhs[:, 3] = np.where(plane, -np.einsum("ij,ij->i", Pa - X0[act], tg), 0.0)
-        fp = np.nonzero(~plane)[0]
-        J[fp, 3, fx[fp]] = 1.0
-        rhs[fp, 3] = fval[act[fp]] - xa[fp, fx[fp]]
-        det = np.linalg.det(J)
-        okd = np.abs(det) > 1e-300
-        dx = np.zeros((m, 4))
-        if np.any(okd):
-            dx[okd] = np.linalg.solve(J[okd], rhs[okd][..., None])[..., 0]
-        xn = xa + dx
-        below, above = xn < lo[act], xn > hi[act]
-        newly = plane & (below | above).any(1)
-        if np.any(newly):
-            rows = np.nonzero(newly)[0]
-            k = np.argmax(np.maximum(lo[act][rows] - xn[rows], xn[rows] - hi[act][rows]) / span[act][rows], 1)
-            fixed[act[rows]] = k
-            fval[act[rows]] = np.where(below[rows, k], lo[act[rows], k], hi[act[rows], k])
-        x[act] = np.clip(xn, lo[act], hi[act])
-        act = act[np.any(np.abs(dx) > 1e-13 * span[act], 1) | newly]
+    x = newton_on_both(derivs, np.concatenate([uva, uvb], 1).astype(float), lo, hi, X0, tangent, iters,
+                       stop_rel=1e-13)
     return x[:, :2], x[:, 2:]
 
 

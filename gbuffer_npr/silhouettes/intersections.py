@@ -167,45 +167,66 @@ def refine(sa, sb, uva, uvb, X0, tangent, iters: int = NEWTON_ITERS):
     curve); where a parameter would leave its domain it is held on the boundary instead.
     Returns uva, uvb (refined, inside the domains) and the residual |S_a - S_b|.
     """
-    x = np.concatenate([uva, uvb], 1).astype(float)
-    n = len(x)
-    dom = np.array([sa.domain[0], sa.domain[1], sb.domain[0], sb.domain[1]], float)  # (4, 2)
-    lo, hi = dom[:, 0], dom[:, 1]
-    fixed = np.full(n, -1)  # the parameter held on its boundary, per point
-    fval = np.zeros(n)
-    for _ in range(iters):
+    def derivs(x, rows):
         Da = sa.derivatives(x[:, 0], x[:, 1], 1)
         Db = sb.derivatives(x[:, 2], x[:, 3], 1)
-        r = Da[0, 0] - Db[0, 0]
-        J = np.zeros((n, 4, 4))
-        J[:, :3, 0], J[:, :3, 1], J[:, :3, 2], J[:, :3, 3] = Da[1, 0], Da[0, 1], -Db[1, 0], -Db[0, 1]
-        plane = fixed < 0
-        J[plane, 3, 0] = np.einsum("ij,ij->i", Da[1, 0][plane], tangent[plane])
-        J[plane, 3, 1] = np.einsum("ij,ij->i", Da[0, 1][plane], tangent[plane])
-        rhs = np.zeros((n, 4))
-        rhs[:, :3] = -r
-        rhs[plane, 3] = -np.einsum("ij,ij->i", Da[0, 0][plane] - X0[plane], tangent[plane])
-        fp = np.nonzero(~plane)[0]
-        J[fp, 3, fixed[fp]] = 1.0
-        rhs[fp, 3] = fval[fp] - x[fp, fixed[fp]]
-        det = np.linalg.det(J)
-        okd = np.abs(det) > 1e-300
-        dx = np.zeros((n, 4))
-        if np.any(okd):
-            dx[okd] = np.linalg.solve(J[okd], rhs[okd][..., None])[..., 0]
-        x = x + dx
-        # a parameter leaving its domain: held on that boundary from now on (one per point)
-        below, above = x < lo, x > hi
-        out = below | above
-        newly = (fixed < 0) & out.any(1)
-        if np.any(newly):
-            k = np.argmax((np.maximum(lo - x, x - hi) / (hi - lo))[newly], 1)
-            rows = np.nonzero(newly)[0]
-            fixed[rows] = k
-            fval[rows] = np.where(below[rows, k], lo[k], hi[k])
-        x = np.clip(x, lo, hi)
+        return Da[0, 0], Da[1, 0], Da[0, 1], Db[0, 0], Db[1, 0], Db[0, 1]
+
+    dom = np.array([sa.domain[0], sa.domain[1], sb.domain[0], sb.domain[1]], float)  # (4, 2)
+    n = len(uva)
+    lo, hi = np.broadcast_to(dom[:, 0], (n, 4)), np.broadcast_to(dom[:, 1], (n, 4))
+    x = newton_on_both(derivs, np.concatenate([uva, uvb], 1).astype(float), lo, hi, X0, tangent, iters)
     res = np.linalg.norm(sa.evaluate(x[:, 0], x[:, 1]) - sb.evaluate(x[:, 2], x[:, 3]), axis=1)
     return x[:, :2], x[:, 2:], res
+
+
+def newton_on_both(derivs, x, lo, hi, X0, tangent, iters: int, stop_rel: float | None = None):
+    """`refine`'s iteration for parameters x (n, 4) = (u_a, v_a, u_b, v_b) in per-point domains
+    [lo, hi] (n, 4); derivs(x[rows], rows) gives S_a, S_a,u, S_a,v, S_b, S_b,u, S_b,v at them.
+    With stop_rel, a point stops once its step is below stop_rel of its parameter ranges."""
+    x = x.copy()
+    n = len(x)
+    span = hi - lo
+    fixed = np.full(n, -1)  # the parameter held on its boundary, per point
+    fval = np.zeros(n)
+    act = np.arange(n)
+    for _ in range(iters):
+        if len(act) == 0:
+            break
+        xa, fx = x[act], fixed[act]
+        Pa, Pau, Pav, Pb, Pbu, Pbv = derivs(xa, act)
+        m = len(act)
+        J = np.zeros((m, 4, 4))
+        J[:, :3, 0], J[:, :3, 1], J[:, :3, 2], J[:, :3, 3] = Pau, Pav, -Pbu, -Pbv
+        plane = fx < 0
+        tg = tangent[act]
+        J[plane, 3, 0] = np.einsum("ij,ij->i", Pau[plane], tg[plane])
+        J[plane, 3, 1] = np.einsum("ij,ij->i", Pav[plane], tg[plane])
+        rhs = np.zeros((m, 4))
+        rhs[:, :3] = -(Pa - Pb)
+        rhs[plane, 3] = -np.einsum("ij,ij->i", Pa[plane] - X0[act][plane], tg[plane])
+        fp = np.nonzero(~plane)[0]
+        J[fp, 3, fx[fp]] = 1.0
+        rhs[fp, 3] = fval[act[fp]] - xa[fp, fx[fp]]
+        det = np.linalg.det(J)
+        okd = np.abs(det) > 1e-300
+        dx = np.zeros((m, 4))
+        if np.any(okd):
+            dx[okd] = np.linalg.solve(J[okd], rhs[okd][..., None])[..., 0]
+        xn = xa + dx
+        # a parameter leaving its domain: held on that boundary from now on (one per point)
+        la, ha = lo[act], hi[act]
+        below, above = xn < la, xn > ha
+        newly = plane & (below | above).any(1)
+        if np.any(newly):
+            rows = np.nonzero(newly)[0]
+            k = np.argmax((np.maximum(la - xn, xn - ha) / (ha - la))[rows], 1)
+            fixed[act[rows]] = k
+            fval[act[rows]] = np.where(below[rows, k], la[rows, k], ha[rows, k])
+        x[act] = np.clip(xn, la, ha)
+        if stop_rel is not None:
+            act = act[np.any(np.abs(dx) > stop_rel * span[act], 1) | newly]
+    return x
 
 
 def _on_boundary(s, uv):
