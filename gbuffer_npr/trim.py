@@ -263,11 +263,13 @@ def _view_loops(G: "_Grids", pack, lf: np.ndarray, P: np.ndarray, lid: np.ndarra
     return P[closed[keep]], lid[closed[keep]]
 
 
-def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndarray, ef: np.ndarray) -> np.ndarray:
+def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndarray, ef: np.ndarray,
+                    bands: float = BANDS, skip=None) -> np.ndarray:
     """Even-odd inside test of points (N, 2) of faces pf against the polygon edges e0 -> e1 of
     the same faces (ef), all faces at once: a ray towards +x from every point, crossings counted
-    over the edges in its face and band of rows (edges binned by the bands they span, BANDS to
-    a grid row, so that a loop running along a row meets only the points beside it)."""
+    over the edges in its face and band of rows (edges binned by the bands they span, `bands` to
+    a unit of y: BANDS to a grid row, so that a loop running along a row meets only the points
+    beside it).  skip = (point groups, edge groups): a point's own group's edges not counted."""
     inside = np.zeros(len(pts), bool)
     y0, y1 = e0[:, 1], e1[:, 1]
     lo, hi = np.minimum(y0, y1), np.maximum(y0, y1)
@@ -275,9 +277,9 @@ def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndar
     if not len(pts) or not live.any():
         return inside
     e0, e1, ef, lo, hi = e0[live], e1[live], ef[live], lo[live], hi[live]
-    r0 = np.floor(lo * BANDS).astype(np.int64)
-    rows = np.floor(hi * BANDS).astype(np.int64) - r0 + 1
-    band = np.floor(pts[:, 1] * BANDS).astype(np.int64)
+    r0 = np.floor(lo * bands).astype(np.int64)
+    rows = np.floor(hi * bands).astype(np.int64) - r0 + 1
+    band = np.floor(pts[:, 1] * bands).astype(np.int64)
     rmax = int(max(band.max(), (r0 + rows).max())) + 2
     ent = np.repeat(np.arange(len(e0)), rows)
     row = np.repeat(r0, rows) + np.arange(rows.sum()) - np.repeat(np.cumsum(rows) - rows, rows)
@@ -294,6 +296,8 @@ def _even_odd_faces(pts: np.ndarray, pf: np.ndarray, e0: np.ndarray, e1: np.ndar
     hit = (np.minimum(yy0, yy1) <= py) & (py < np.maximum(yy0, yy1))
     xc = x0 + (py - yy0) * (x1 - x0) / np.where(yy1 != yy0, yy1 - yy0, 1.0)
     hit &= px < xc
+    if skip is not None:
+        hit &= skip[0][pi] != skip[1][live][ei]
     return np.bincount(pi[hit], minlength=len(pts)) % 2 == 1
 
 
@@ -359,7 +363,7 @@ def _conforming_delaunay(G: "_Grids", xi, uv, pf, seg, rounds: int = 8):
     triangulation redone, the classic recovery by splitting (Shewchuk 1997), vectorised over
     segments and faces.  Segments under MIN_SPLIT cells are left as they are: loops that
     overlap along a line (their points interleaved) could never have both sets of segments as
-    edges.  Returns (triangles, xi, uv, pf) with the split points appended."""
+    edges.  Returns (triangles, xi, uv, pf, segments) with the split points appended."""
     active = np.unique(pf)
     done = []
     for _ in range(rounds):
@@ -374,7 +378,7 @@ def _conforming_delaunay(G: "_Grids", xi, uv, pf, seg, rounds: int = 8):
         redo = np.unique(pf[sa[missing, 0]])
         done.append(tri[~np.isin(pf[tri[:, 0]], redo)])
         if not len(redo):
-            return np.concatenate(done), xi, uv, pf
+            return np.concatenate(done), xi, uv, pf, seg
         m = sa[missing]
         mid = 0.5 * (xi[m[:, 0]] + xi[m[:, 1]])
         mf = pf[m[:, 0]]
@@ -387,7 +391,45 @@ def _conforming_delaunay(G: "_Grids", xi, uv, pf, seg, rounds: int = 8):
         pf = np.concatenate([pf, mf])
         active = redo
     done.append(_delaunay_faces(xi, pf, active))
-    return np.concatenate(done), xi, uv, pf
+    return np.concatenate(done), xi, uv, pf, seg
+
+
+def _inside(tri: np.ndarray, pf: np.ndarray, xi: np.ndarray, seg: np.ndarray, trimmed: np.ndarray,
+            edges: tuple) -> np.ndarray:
+    """Which triangles (of the index-plane points xi, faces pf) lie in their face's trimmed
+    domain.  Triangles that meet across an edge that is no loop segment `seg` lie on the same
+    side of every loop: each connected piece of that adjacency (scipy.sparse.csgraph) is tested
+    by one centroid (even-odd against the loops' `edges` = (starts, ends, faces)).  A face some
+    loop segment of which is no edge of its triangulation (loops closer than MIN_SPLIT) is
+    tested triangle by triangle."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    T, n = len(tri), len(xi)
+    tf = pf[tri[:, 0]] if T else np.zeros(0, np.int64)
+    if not T or not trimmed[tf].any():
+        return np.ones(T, bool)
+    e = np.sort(np.concatenate([tri[:, [0, 1]], tri[:, [1, 2]], tri[:, [2, 0]]]), axis=1)
+    code = e[:, 0] * n + e[:, 1]
+    s_ = np.sort(seg, axis=1)
+    scode = s_[:, 0] * n + s_[:, 1]
+    leaky = np.zeros(len(trimmed), bool)
+    leaky[pf[seg[~np.isin(scode, code), 0]]] = True
+    tid = np.tile(np.arange(T), 3)
+    order = np.argsort(code, kind="stable")
+    cs, ts, loop = code[order], tid[order], np.isin(code[order], scode)
+    join = (cs[1:] == cs[:-1]) & ~loop[1:]
+    g = coo_matrix((np.ones(int(join.sum())), (ts[:-1][join], ts[1:][join])), shape=(T, T))
+    _, label = connected_components(g, directed=False)
+    _, rep = np.unique(label, return_index=True)  # label k's first triangle
+    cen = xi[tri].mean(axis=1)
+    res = np.ones(len(rep), bool)
+    test = trimmed[tf[rep]]
+    res[test] = _even_odd_faces(cen[rep[test]], tf[rep[test]], *edges)
+    inside = res[label]
+    one = np.nonzero(leaky[tf] & trimmed[tf])[0]
+    inside[one] = _even_odd_faces(cen[one], tf[one], *edges)
+    return inside
 
 
 def tessellate_trimmed_faces(surfaces: list, grids: list, tol_fn=None, pack=None) -> list:
@@ -492,18 +534,16 @@ def tessellate_trimmed_faces(surfaces: list, grids: list, tol_fn=None, pack=None
     xi = np.concatenate([gk, bi[first]])
     uv = np.concatenate([grid_uv[keep], bnd[first]])
     pf = np.concatenate([gkf, bf[first]])
-    tri, xi, uv, pf = _conforming_delaunay(G, xi, uv, pf, seg)
+    tri, xi, uv, pf, seg = _conforming_delaunay(G, xi, uv, pf, seg)
     a, b, c = xi[tri[:, 0]], xi[tri[:, 1]], xi[tri[:, 2]]
     cross = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
-    # inside by the centroid; drop slivers of (numerically) collinear loop points, whose
-    # centroid test means nothing and whose 3D image spans the chord of a curved edge
-    tf = pf[tri[:, 0]]
+    # drop slivers of (numerically) collinear loop points, whose centroid test means nothing and
+    # whose 3D image spans the chord of a curved edge
     ok = np.abs(cross) > 1e-9
-    # a triangle of three grid vertices lies inside: a loop through it would put loop points
-    # in its circumcircle (or cross one of its Delaunay edges)
-    t_ok = np.nonzero(ok & trimmed[tf] & (tri.max(axis=1) >= n_grid))[0]
-    ok[t_ok] = _even_odd_faces((a[t_ok] + b[t_ok] + c[t_ok]) / 3.0, tf[t_ok], bi, bi[bnext], bf)
-    tri, cross, tf = tri[ok], cross[ok], tf[ok]
+    tri, cross = tri[ok], cross[ok]
+    keep_t = _inside(tri, pf, xi, seg, trimmed, (bi, bi[bnext], bf))
+    tri, cross = tri[keep_t], cross[keep_t]
+    tf = pf[tri[:, 0]]
     tri[cross < 0] = tri[cross < 0][:, [0, 2, 1]]  # counter-clockwise in (u, v)
     # per face: its used vertices in order, its triangles on them
     used = np.zeros(len(uv), bool)
@@ -574,12 +614,16 @@ def mesh_area(points: np.ndarray, triangles: np.ndarray) -> float:
 
 
 # ---------------------------------------------------------------------------- model space -> parameters
-def project_points(surface, X: np.ndarray, iters: int = 40):
+def project_points(surface, X: np.ndarray, iters: int = 40, groups=None):
     """Closest points of a surface to the points X (N, 3): their parameters and distances.
 
     A start from the nearest sample of a grid over the domain (a k-d tree), then damped Newton
     steps on the two conditions (S - X) . S_u = 0 and (S - X) . S_v = 0, vectorised over the
     points, clipped to the domain (wrapped around in closed directions).
+
+    groups : array_like of int, optional
+        Points projected as separate calls would project each group: a group's points stop
+        stepping together, when all of them have converged.
 
     Returns
     -------
@@ -607,9 +651,12 @@ def project_points(surface, X: np.ndarray, iters: int = 40):
     u, v = us[idx // mv].copy(), vs[idx % mv].copy()
     cu, cv = closed_directions(surface)
     hu, hv = u1 - u0, v1 - v0
+    groups = np.zeros(len(X), np.int64) if groups is None else np.asarray(groups, np.int64)
+    live = np.ones(len(X), bool)
     for _ in range(iters):
-        D = surface.derivatives(u, v, 2)
-        r = D[0, 0] - X
+        i = np.nonzero(live)[0]
+        D = surface.derivatives(u[i], v[i], 2)
+        r = D[0, 0] - X[i]
         Su, Sv = D[1, 0], D[0, 1]
         fu = np.einsum("ij,ij->i", r, Su)
         fv = np.einsum("ij,ij->i", r, Sv)
@@ -626,10 +673,13 @@ def project_points(surface, X: np.ndarray, iters: int = 40):
         # no step longer than a quarter of the domain
         du = np.clip(du, -0.25 * hu, 0.25 * hu)
         dv = np.clip(dv, -0.25 * hv, 0.25 * hv)
-        u, v = u - du, v - dv
-        u = u0 + np.mod(u - u0, hu) if cu else np.clip(u, u0, u1)
-        v = v0 + np.mod(v - v0, hv) if cv else np.clip(v, v0, v1)
-        if np.all(np.abs(du) <= 1e-12 * hu) and np.all(np.abs(dv) <= 1e-12 * hv):
+        ui, vi = u[i] - du, v[i] - dv
+        u[i] = u0 + np.mod(ui - u0, hu) if cu else np.clip(ui, u0, u1)
+        v[i] = v0 + np.mod(vi - v0, hv) if cv else np.clip(vi, v0, v1)
+        # a group is done when all its points stepped by under 1e-12 of the domain
+        moving = (np.abs(du) > 1e-12 * hu) | (np.abs(dv) > 1e-12 * hv)
+        live[i] = np.isin(groups[i], groups[i][moving])
+        if not live.any():
             break
     dist = np.linalg.norm(surface.evaluate(u, v) - X, axis=1)
     return np.stack([u, v], -1), dist

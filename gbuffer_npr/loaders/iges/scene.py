@@ -40,19 +40,25 @@ class Seg:
 
 def _nesting_orient(loops: list) -> list:
     """Loops ordered and turned by nesting: outermost first, counter-clockwise; a loop inside an
-    odd number of others is a hole (clockwise).  The even-odd domain does not depend on it."""
-    from ...trim import _even_odd
+    odd number of others is a hole (clockwise).  The even-odd domain does not depend on it.
+    The parity of the number of loops around each loop's probe point (its first segment's
+    midpoint) is one even-odd pass over all the other loops' edges (`trim._even_odd_faces`)."""
+    from ...trim import _even_odd_faces
 
     loops = sorted(loops, key=lambda lp: -abs(signed_area(lp)))
-    out = []
-    for k, lp in enumerate(loops):
-        others = loops[:k] + loops[k + 1:]
-        depth = 0
-        if others:
-            probe = 0.5 * (lp[:1] + lp[1:2]) if len(lp) > 1 else lp[:1]
-            depth = sum(bool(_even_odd(probe, [o])[0]) for o in others)
-        out.append(orient(lp, ccw=depth % 2 == 0))
-    return out
+    if len(loops) < 2:
+        return [orient(lp, ccw=True) for lp in loops]
+    probes = np.array([0.5 * (lp[0] + lp[1]) if len(lp) > 1 else lp[0] for lp in loops])
+    closed = [close(lp) for lp in loops]
+    e0 = np.concatenate([lp[:-1] for lp in closed])
+    e1 = np.concatenate([lp[1:] for lp in closed])
+    el = np.repeat(np.arange(len(loops)), [len(lp) - 1 for lp in closed])
+    y = np.concatenate([e0[:, 1], probes[:, 1]])
+    span = float(y.max() - y.min())
+    bands = 64.0 / span if span > 0 else 1.0
+    odd = _even_odd_faces(probes, np.zeros(len(loops), np.int64), e0, e1, np.zeros(len(e0), np.int64), bands,
+                          skip=(np.arange(len(loops)), el))
+    return [orient(lp, ccw=not o) for lp, o in zip(loops, odd.tolist())]
 
 
 def load_iges(path: str) -> Scene:
@@ -401,13 +407,13 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
 
 def _projected(b: Builder, s, segs: list) -> dict:
     """The model-space segments of a face projected onto its surface s in one call
-    (`trim.project_points`): id(segment) -> (uv, distances)."""
+    (`trim.project_points`, each segment a group of its own): id(segment) -> (uv, distances)."""
     from ...trim import project_points
 
     if not segs:
         return {}
     X = [b.sample(sg.pieces, None) * b.mm for sg in segs]
-    uv, dist = project_points(s, np.concatenate(X))
+    uv, dist = project_points(s, np.concatenate(X), groups=np.repeat(np.arange(len(X)), [len(x) for x in X]))
     cut = np.cumsum([len(x) for x in X])[:-1]
     return {id(sg): r for sg, r in zip(segs, zip(np.split(uv, cut), np.split(dist, cut)))}
 
