@@ -4,10 +4,12 @@ for each file.
 Run:  OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_cad.py [--repeats 5] [--size 1024x768]
       [--files a.igs b.step ...]
 
-      [--no-lines] [--no-frame]
+      [--no-lines] [--no-frame] [--plate N]
 
 Files: the models of tests/data/models and the public CAD files of tests/data/cad (SOURCES.md
-there), the IGES ones through the native reader.  Prints one table (medians of the repeats,
+there), the IGES ones through the native reader; with --plate N, also the machined plate of
+benchmarks/cad_plate.py (N = 17: 1,017 faces) as STEP and IGES, written by OpenCascade into a
+temporary folder.  Prints one table (medians of the repeats,
 seconds).  Baselines in the same run: the untrimmed tessellation of the same surfaces (the
 trim's cost as a ratio), and OpenCascade's reader and BRepMesh (BRepMesh_IncrementalMesh alone,
 at 0.5 px at the part's centre and 0.2 rad, its triangle count beside ours) on the same file
@@ -68,7 +70,17 @@ def main(argv=None):
     ap.add_argument("--files", nargs="*", default=FILES)
     ap.add_argument("--no-lines", action="store_true", help="skip the geometric lines")
     ap.add_argument("--no-frame", action="store_true", help="skip the first G-buffer frame")
+    ap.add_argument("--plate", type=int, default=0, metavar="N",
+                    help="also the n x n feature plate of cad_plate.py (17: 1,017 faces; needs the cad extra)")
     a = ap.parse_args(argv)
+    if a.plate:
+        import sys
+        import tempfile
+
+        sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+        from cad_plate import write_plate
+
+        a.files = list(a.files) + write_plate(os.path.join(tempfile.gettempdir(), "gbuffer_npr_cad_plate"), a.plate)
     W, H = (int(x) for x in a.size.lower().split("x"))
     size = (W, H)
     warnings.simplefilter("ignore")
