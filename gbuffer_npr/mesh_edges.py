@@ -15,8 +15,8 @@ has too few samples.  The mesh knows both lines:
   correction, shaders/gbuffer_packed.frag).
 
 The renderer's pieces pass (shaders/contours.comp finds the contour on the GPU, shaders/
-line_pieces.frag moves each contour crossing onto the piece that crosses its pair; numpy mirrors:
-`contour_segments` and `edges.refine_crossings`) leaves the masks alone.
+pieces.comp moves each contour crossing onto the piece that crosses its pair, line_pieces.glsl;
+numpy mirrors: `contour_segments` and `edges.refine_crossings`) leaves the masks alone.
 
 Edges are matched by position, so the seams that the tessellator welds (bitwise-equal shared
 vertices between surfaces, and a closed surface's own seam) are not boundaries; positions are
