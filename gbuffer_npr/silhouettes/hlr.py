@@ -1011,10 +1011,16 @@ def exact_visibility(raw, caster: RayCaster, transition_px: float = TRANSITION_P
         first = b["s0"] == 0.0  # a whole pair: its neighbouring pairs' steps count too
         size_b[first] = np.maximum(size_b[first], np.maximum(nstep[prev[b["ia"][first]]], nstep[b["ib"][first]]))
         size_b = np.where(np.isfinite(size_b), size_b, np.inf)
+        # rounds a bracket may take: those its size asks for, and two more (a cusp's tip; probes
+        # that do not close in, where the curve is not one, give up there)
+        with np.errstate(divide="ignore"):
+            left = np.ceil(np.log(np.maximum(size_b, transition_px) / transition_px) / np.log(SEARCH_K)) + 2
+        left = np.minimum(np.where(np.isfinite(left), left, MAX_ROUNDS), MAX_ROUNDS)
         for _ in range(MAX_ROUNDS):
-            act = np.nonzero(size_b > transition_px)[0]
+            act = np.nonzero((size_b > transition_px) & (left > 0))[0]
             if len(act) == 0:
                 break
+            left[act] -= 1
             s0, s1 = b["s0"][act], b["s1"][act]
             s = (s0[:, None] + (s1 - s0)[:, None] * j).ravel()
             rep = np.repeat(act, SEARCH_K - 1)
