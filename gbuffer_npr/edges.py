@@ -260,7 +260,8 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
         mark_q = disc & ~(p_near ^ shift)
         smooth = both & ~jump
         n0, n1 = sh(npd, 0), sh(npd, 1)
-        crease = smooth & ((n0 * n1).sum(-1) < cos_c)
+        c_pq = (n0 * n1).sum(-1)  # the normals' cosine across the pair (crease test and stroke rules)
+        crease = smooth & (c_pq < cos_c)
         part = smooth & (sh(idp, 0) != sh(idp, 1))
         sp_, sq_ = w0 - wm, w2 - w1
         den = sp_ - sq_
@@ -277,7 +278,6 @@ def detect_edges(gb: GBuffer, *, crease_angle: float = 40.0, depth_jump_px: floa
             (sh(npd, 0) * sh(npd, 1)).sum(-1) > np.float32(0.94))
         # a crease whose turn is spread over its neighbours on both sides (each turns the normal at
         # least half as far) is a smooth surface curving hard (shaders/edges.frag): no stroke
-        c_pq = (n0 * n1).sum(-1)
         c_m, c_q = (sh(npd, -1) * n0).sum(-1), (n1 * sh(npd, 2)).sum(-1)
         spread = fm & f2 & (c_pq >= np.float32(2) * c_m * c_m - np.float32(1)) & (
             c_pq >= np.float32(2) * c_q * c_q - np.float32(1))
