@@ -112,6 +112,8 @@ class MeshBuffers:
         self.ctx = ctx
         pv, nv = mesh.view_arrays(camera)
         self.n_triangles = mesh.n_triangles
+        self._g_of = (pv, nv, camera.is_ortho)  # for `vertex_g`, made on first use
+        self._g = None
         if len(mesh.part) and int(mesh.part.max()) > MAX_PARTS:
             from .errors import InputError
 
@@ -131,9 +133,22 @@ class MeshBuffers:
                                                                   index_element_size=4)
         return vao
 
+    @property
+    def vertex_g(self):
+        """A buffer of g = n . (eye - p) per vertex (float32, from the view-space arrays; n.z in an
+        orthographic view): the smooth contour's field (shaders/contours.comp)."""
+        if self._g is None:
+            pv, nv, ortho = self._g_of
+            g = nv[:, 2] if ortho else -np.einsum("ij,ij->i", nv, pv)
+            self._g = self.ctx.buffer(np.ascontiguousarray(g, dtype=np.float32).tobytes() or bytes(4))
+            self._g_of = None
+        return self._g
+
     def release(self):
         for vao in self._vaos.values():
             vao.release()
+        if self._g is not None:
+            self._g.release()
         self.ibo.release()
         for b in self.buffers:
             b.release()

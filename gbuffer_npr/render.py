@@ -23,7 +23,9 @@ TILE = 8  # block size of the line pass: it draws only the blocks that a line to
 TILE_REACH = 3  # the line radius the edge pass lists tiles for when not told (widths up to 7 px)
 PASS0 = 2  # first edge pass number (tile flags: 0 cleared, 1 written by line_tiles.frag)
 EDGES_UNIT = 6  # image unit of the edge bits in the line passes (lines.frag, line_tiles.frag)
-CROSS_UNITS = (6, 7)  # image units of the crossings (horizontal, vertical pairs): edges.frag, strokes_cells.frag
+CROSS_UNITS = (6, 7)  # image units of the crossings (horizontal, vertical pairs): edges.frag, cross_list.comp, strokes_cells.comp
+DIST_UNITS = (0, 1, 4)  # image units of the strokes' distance images (stroke_dist.glsl)
+OUT_UNIT = 6  # image unit of the shaded image the strokes draw into (strokes.comp)
 PASS_BITS = 20  # crossings keep 12 of 32 bits for t, kinds and the placed flag, the pass number the rest
 BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
@@ -123,8 +125,11 @@ class Renderer:
         self._edges_tex = None
         self._cross = None  # (horizontal, vertical) crossing images, r32ui: t8 | kinds << 8 | placed << 11 | pass << 12
         self._cross_fbos = None
-        self._cells_tex = None  # strokes: each dual cell's segments (strokes_cells.frag), rgba32ui
-        self._cells_fbo = None
+        self._dist = None  # strokes: distances to the nearest line of each kind (stroke_dist.glsl), r32ui
+        self._dist_fbos = None
+        self._cross_list = None  # the edge pass's crossings, listed for the strokes (cross_list.glsl)
+        self._cross_listed = None  # the edge pass whose crossings the list holds
+        self._cell_list = None  # strokes: the dual cells that hold a segment (stroke_cells.glsl)
         self._out_fbo = None
         self._out_tex = None
         self._out_key = None
@@ -240,8 +245,10 @@ class Renderer:
             vao = self._quads[prog.glo] = self.ctx.vertex_array(prog, [])
         return vao
 
-    def _edge_program(self, subpixel: bool, tone: tuple | None):
-        defines = {"TILE": TILE, "FULLSCREEN_Z": -1.0, "SUBPIXEL": int(bool(subpixel)), "SHADE": int(tone is not None)}
+    def _edge_program(self, subpixel: bool, tone: tuple | None, listed: bool = False):
+        """edges.frag; `listed`: it also lists the crossings it stores (cross_list.glsl)."""
+        defines = {"TILE": TILE, "FULLSCREEN_Z": -1.0, "SUBPIXEL": int(bool(subpixel)), "SHADE": int(tone is not None),
+                   "CROSS_LIST": int(bool(listed))}
         if tone is not None:
             defines.update(zip(("HAS_METAL", "MODE", "HIGHLIGHTS"), (int(x) for x in tone)))
         return self._program("fullscreen.vert", "edges.frag", defines)
@@ -255,7 +262,8 @@ class Renderer:
         """
         self._edge_pass(self._edge_program(subpixel, None), crease_angle, depth_jump_px, line_radius)
 
-    def _edge_pass(self, prog, crease_angle, depth_jump_px, line_radius, fbo=None) -> None:
+    def _edge_pass(self, prog, crease_angle, depth_jump_px, line_radius, fbo=None, listed: bool = False) -> None:
+        """The edge pass with `prog` (`_edge_program`; `listed` as it was made with)."""
         ctx = self.ctx
         if self._edges_tex is None or self._edges_tex.size != self.size:
             for o in (self._edges_fbo, self._edges_tex):
@@ -273,6 +281,9 @@ class Renderer:
             for fb in self._cross_fbos:
                 fb.use()
                 fb.clear(0.0, 0.0, 0.0, 0.0)
+            if self._cross_list is not None:
+                self._cross_list.release()
+            self._cross_list = ctx.buffer(reserve=16 + 8 * self.size[0] * self.size[1])
         self._ensure_tiles()
         self._next_pass()
         prog["u_pass"].value = self._pass_no
@@ -281,6 +292,9 @@ class Renderer:
         self._tiles_tex.bind_to_image(1, read=True, write=True)
         for unit, tex in zip(CROSS_UNITS, self._cross):
             tex.bind_to_image(unit, read=False, write=True)
+        if listed:
+            self._reset_cross_list()
+        self._cross_listed = self._pass_no if listed else None
         self._bind_gbuffer(prog)
         W, H = self.size
         cam = self.camera
@@ -335,7 +349,7 @@ class Renderer:
         self._pieces_count.write(np.array([(nb + 63) // 64, 1, 1, nb], np.uint32).tobytes())
         comp = self._programs.compute("contours.comp")
         for unit, b in ((0, bufs.buffers[0]), (1, bufs.buffers[1]), (2, bufs.buffers[3]), (3, bufs.ibo),
-                        (4, self._pieces), (5, self._pieces_count)):
+                        (4, self._pieces), (5, self._pieces_count), (6, bufs.vertex_g)):
             b.bind_to_storage_buffer(unit)
         groups = (nt + 127) // 128  # contours.comp's local size
         gx = min(groups, 65535)
@@ -399,11 +413,12 @@ class Renderer:
 
     def _next_pass(self) -> None:
         """Number the edge pass about to run.  Tile flags and edge bits start cleared (0) and
-        line_tiles.frag writes flags 0 or 1, so numbers start at PASS0 = 2; at 2^21 (the crossings
-        keep 12 of 32 bits) all three are cleared and numbering starts over."""
+        line_tiles.frag writes flags 0 or 1, so numbers start at PASS0 = 2; at 2^20 (the crossings
+        and the strokes' distances keep 12 of 32 bits) all of them are cleared and numbering
+        starts over."""
         self._pass_no += 1
         if self._pass_no >= 2**PASS_BITS:
-            for f in (self._tiles_fbo, self._edges_fbo, *self._cross_fbos, *([self._cells_fbo] if self._cells_fbo else [])):
+            for f in (self._tiles_fbo, self._edges_fbo, *self._cross_fbos, *(self._dist_fbos or ())):
                 f.use()
                 f.clear(0.0, 0.0, 0.0, 0.0)
             self._pass_no = PASS0
@@ -499,51 +514,71 @@ class Renderer:
         return self._program("line_tiles.vert", "lines.frag",
                              {"TILE": TILE, "DEPTH_WEIGHT": int(depth_weight), "LINE_RADIUS": int(radius)})
 
-    def _stroke_program(self, name: str, depth_weight: bool = False, radius: int = 1):
-        frag = "strokes_cells.frag" if name == "cells" else "strokes.frag"
-        return self._program("line_tiles.vert", frag,
-                             {"TILE": TILE, "DEPTH_WEIGHT": int(depth_weight), "LINE_RADIUS": int(radius)})
+    def _ensure_dist(self) -> None:
+        """The strokes' distance images (stroke_dist.glsl), cleared once: they carry the pass that
+        wrote them."""
+        if self._dist is None or self._dist[0].size != self.size:
+            for o in (*(self._dist_fbos or ()), *(self._dist or ())):
+                o.release()
+            self._dist = tuple(self.ctx.texture(self.size, 1, dtype="u4") for _ in DIST_UNITS)
+            self._dist_fbos = tuple(self.ctx.framebuffer(color_attachments=[t]) for t in self._dist)
+            for fb in self._dist_fbos:
+                fb.use()
+                fb.clear(0.0, 0.0, 0.0, 0.0)  # integer targets: 0 only
+            if self._cell_list is not None:
+                self._cell_list.release()
+            self._cell_list = self.ctx.buffer(reserve=16 + 16 * self.size[0] * self.size[1])
+
+    def _reset_cross_list(self) -> None:
+        """An empty crossing list (cross_list.glsl): dispatch (0, 1, 1), no entries."""
+        self._cross_list.write(np.array([0, 1, 1, 0], np.uint32).tobytes())
+        self._cross_list.bind_to_storage_buffer(1)
 
     def _draw_strokes(self, style: Style, widths, white, radius: int) -> None:
-        """Strokes along the crossings, on the listed tiles: strokes_cells.frag joins each dual
-        cell's crossings into segments (the cell image), strokes.frag draws the lines from the
-        segments around each pixel over the image."""
+        """Strokes along the crossings: strokes_cells.comp joins the crossings into segments in
+        each dual cell that holds some (from the crossing list, which the edge pass makes, or
+        cross_list.comp after one that did not) and lists those cells, strokes_scatter.comp
+        writes their segments' distances to the pixels around them (the distance images),
+        strokes.comp draws the lines from those distances over the image, on the listed tiles."""
         ctx = self.ctx
         W, H = self.size
-        if self._cells_tex is None or self._cells_tex.size != self.size:
-            for o in (self._cells_fbo, self._cells_tex):
-                if o is not None:
-                    o.release()
-            self._cells_tex = ctx.texture(self.size, 4, dtype="u4")
-            self._cells_fbo = ctx.framebuffer(color_attachments=[self._cells_tex])
-            self._cells_fbo.use()
-            self._cells_fbo.clear(0.0, 0.0, 0.0, 0.0)  # once: cells carry the pass that wrote them
-        prog = self._stroke_program("cells")
+        self._ensure_dist()
+        tag = self._pass_no << 12
         for unit, tex in zip(CROSS_UNITS, self._cross):
             tex.bind_to_image(unit, read=True, write=False)
-        prog["u_pass"].value = self._pass_no
-        prog["u_size"].value = (W, H)
+        if self._cross_listed != self._pass_no:
+            self._reset_cross_list()
+            comp = self._programs.compute("cross_list.comp", {"TILE": TILE})
+            self._set(comp, {"u_pass": self._pass_no, "u_size": (W, H)})
+            self._tile_list.bind_to_storage_buffer(0)
+            comp.run_indirect(self._tile_list, offset=4)  # one work group per listed tile
+            ctx.memory_barrier()
+            self._cross_listed = self._pass_no
+        self._cell_list.write(np.array([0, 1, 1, 0], np.uint32).tobytes())  # empty
         self._tile_list.bind_to_storage_buffer(0)
-        self._cells_fbo.use()
-        ctx.viewport = (0, 0, W, H)
-        ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self._quad(prog).render_indirect(self._tile_list, moderngl.TRIANGLES, count=1)
-        ctx.memory_barrier()  # the cell image's framebuffer writes, before image loads
-        prog = self._stroke_program("lines", style.line_weights == "depth", radius)
-        self._bind_gbuffer(prog)
-        self._cells_tex.bind_to_image(CROSS_UNITS[0], read=True, write=False)
-        self._set(prog, {"u_pass": self._pass_no, "u_kind_width": tuple(widths.tolist()),
+        self._cross_list.bind_to_storage_buffer(1)
+        self._cell_list.bind_to_storage_buffer(2)
+        comp = self._programs.compute("strokes_cells.comp", {"LINE_RADIUS": int(radius)})
+        self._set(comp, {"u_pass": self._pass_no, "u_size": (W, H)})
+        comp.run_indirect(self._cross_list)
+        ctx.memory_barrier()  # the cell list and its dispatch, before the scatter
+        comp = self._programs.compute("strokes_scatter.comp", {"LINE_RADIUS": int(radius)})
+        for unit, tex in zip(DIST_UNITS, self._dist):
+            tex.bind_to_image(unit, read=True, write=True)
+        self._set(comp, {"u_tag": tag})
+        comp.run_indirect(self._cell_list)
+        ctx.memory_barrier()  # the distance images' atomics, before image loads
+        comp = self._programs.compute("strokes.comp", {"TILE": TILE, "LINE_RADIUS": int(radius),
+                                                       "DEPTH_WEIGHT": int(style.line_weights == "depth")})
+        self._bind_gbuffer(comp)
+        for unit, tex in zip(DIST_UNITS, self._dist):
+            tex.bind_to_image(unit, read=True, write=False)
+        self._out_tex.bind_to_image(OUT_UNIT, read=True, write=True)
+        self._set(comp, {"u_tag": tag, "u_kind_width": tuple(widths.tolist()),
                          "u_kind_white": tuple(white.tolist()), "u_thin": float(style.thin_ratio),
                          "u_zrange": self._zrange()})
-        self._out_clear_fbo.use()
-        ctx.viewport = (0, 0, W, H)
-        ctx.enable(moderngl.BLEND)
-        ctx.blend_func = BLEND_LINES
-        try:
-            self._quad(prog).render_indirect(self._tile_list, moderngl.TRIANGLES, count=1)
-        finally:
-            ctx.disable(moderngl.BLEND)
-            ctx.blend_func = moderngl.DEFAULT_BLENDING
+        comp.run_indirect(self._tile_list, offset=4)
+        ctx.memory_barrier()  # the image's stores, before it is read or drawn into
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
         """Per-part materials and per-surface metal data as 1-row float textures."""
@@ -639,10 +674,14 @@ class Renderer:
         style = style or scene.style
         lv, tone = self._tone_setup(style, light or scene.light)
         self._clear_output(scene.background if background is None else background)
-        prog = self._edge_program(style.subpixel_lines, tone)
+        # the strokes draw from the listed crossings, which do not hang on the masks' sub-pixel
+        # placement (the marks only list the tiles, and the strokes' reach allows a pixel)
+        listed = bool(style.subpixel_lines)
+        prog = self._edge_program(False, tone, listed)
         self._tone_uniforms(prog, style, lv)  # the G-buffer is bound by the edge pass
         self._edge_pass(prog, style.crease_angle, DEPTH_JUMP_PX,
-                        tile_reach(line_radius(line_widths(style, self.size[1])[0], style), style), fbo=self._out_fbo)
+                        tile_reach(line_radius(line_widths(style, self.size[1])[0], style), style), fbo=self._out_fbo,
+                        listed=listed)
         self._finish_lines(style, framebuffer)
 
     def _ensure_output(self) -> None:
@@ -702,8 +741,9 @@ class Renderer:
         return ts
 
     def _reset_tile_list(self) -> None:
-        """An empty list: DrawArraysIndirectCommand (6 vertices, 0 instances, 0, 0)."""
-        self._tile_list.write(np.array([6, 0, 0, 0], np.uint32).tobytes())
+        """An empty list: DrawArraysIndirectCommand (6 vertices, 0 instances, first 1, base
+        instance 1), from its second word a DispatchIndirectCommand (0, 1, 1)."""
+        self._tile_list.write(np.array([6, 0, 1, 1], np.uint32).tobytes())
         self._tile_list.bind_to_storage_buffer(0)
 
     def _draw_tiles(self, radius: int) -> None:
@@ -778,7 +818,7 @@ class Renderer:
         self._programs.release()
         self.gpass.release()
         self._mesh = None
-        self._pieces_entry = self._pieces_ready = None
+        self._pieces_entry = self._pieces_ready = self._cross_listed = None
         self._tables_key = self._out_key = self._cull_key = None
         self._tiles_radius = -1
 

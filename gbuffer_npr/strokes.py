@@ -5,7 +5,7 @@ Crossings (shaders/edges.frag, `edges.detect_edges`): every pair of 4-neighbour 
 discontinuity carries where between the two pixel centres its line crosses.  The pixel centres are
 the vertices of a dual grid; the crossings lie on its edges and, inside each dual cell, are joined
 as marching squares joins the zero crossings of a field (`cell_segments`, the same rules as
-shaders/strokes_cells.frag, from which shaders/strokes.frag draws them):
+shaders/strokes_cells.comp, from which shaders/strokes_scatter.comp and strokes.comp draw them):
 
 - two crossings make one segment;
 - three make a T-junction: the two on opposite edges are the through line, the third a stub to
@@ -361,7 +361,7 @@ def edges_to_svg(crossings: dict, size, style) -> str:
 # ------------------------------------------------------------------ scoring a drawing
 def coverage(d: np.ndarray, width: float) -> np.ndarray:
     """Ink of a pixel at distance `d` from a line's centre: a band of the width box-filtered by the
-    pixel (a pixel's profile scaled by the width below one pixel), as shaders/strokes.frag draws."""
+    pixel (a pixel's profile scaled by the width below one pixel), as shaders/strokes.comp draws."""
     w = float(width)
     return np.clip(0.5 * max(w, 1.0) + 0.5 - d, 0.0, 1.0) * min(w, 1.0)
 

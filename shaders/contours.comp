@@ -4,7 +4,9 @@
 // triangle; where the vertices' g = n . (eye - p) differ in sign, the zeros of g on the two
 // sign-changing edges, each lifted off the flat triangle by the halved Phong sagitta along the
 // interpolated normal (shaders/gbuffer_packed.frag), make one piece.  Positions and normals are
-// the G-buffer pass's view-space vertex buffers.  gbuffer_npr/mesh_edges.py contour_segments is
+// the G-buffer pass's view-space vertex buffers, g per vertex beside them
+// (gbuffer.MeshBuffers.vertex_g): a triangle loads its three g first, and the few that the
+// contour crosses load the rest.  gbuffer_npr/mesh_edges.py contour_segments is
 // the numpy mirror.
 layout(local_size_x = 128) in;
 uniform ivec2 u_size;
@@ -19,6 +21,7 @@ layout(std430, binding = 0) readonly buffer Positions { float vp[]; };
 layout(std430, binding = 1) readonly buffer Normals { float vn[]; };
 layout(std430, binding = 2) readonly buffer Parts { uint vpart[]; };
 layout(std430, binding = 3) readonly buffer Triangles { uint tri[]; };
+layout(std430, binding = 6) readonly buffer VertexG { float vg[]; };
 uniform uint u_n_triangles;
 uniform uint u_row;          // invocations per row of work groups (a 2D dispatch past 65535 groups)
 uniform float u_near;       // pieces with an end nearer than this are left out (perspective)
@@ -31,7 +34,6 @@ vec3 window(vec3 q) {       // window x, y (y up) and view depth
     return vec3(0.5 * vec2(u_size) + u_focal * xy, -q.z);
 }
 
-float g_of(vec3 p, vec3 n) { return u_ortho ? n.z : -dot(n, p); }
 
 // the zero of g on edge (i, j), lifted by the halved Phong sagitta
 vec3 lifted(vec3 pi, vec3 pj, vec3 ni, vec3 nj, float gi, float gj) {
@@ -46,11 +48,11 @@ void main() {
     uint t = gl_GlobalInvocationID.x + gl_GlobalInvocationID.y * u_row;
     if (t >= u_n_triangles) return;
     uint i0 = tri[3u * t], i1 = tri[3u * t + 1u], i2 = tri[3u * t + 2u];
-    vec3 p0 = at(i0), p1 = at(i1), p2 = at(i2);
-    vec3 n0 = nat(i0), n1 = nat(i1), n2 = nat(i2);
-    float g0 = g_of(p0, n0), g1 = g_of(p1, n1), g2 = g_of(p2, n2);
+    float g0 = vg[i0], g1 = vg[i1], g2 = vg[i2];
     bool s0 = g0 < 0.0, s1 = g1 < 0.0, s2 = g2 < 0.0;
     if (s0 == s1 && s1 == s2) return;
+    vec3 p0 = at(i0), p1 = at(i1), p2 = at(i2);
+    vec3 n0 = nat(i0), n1 = nat(i1), n2 = nat(i2);
     // two of the three edges change sign: (0, 1) and (1, 2), (0, 1) and (2, 0), or (1, 2) and (2, 0)
     vec3 qa, qb;
     if (s0 != s1) {

@@ -24,6 +24,9 @@
 #ifndef SHADE
 #define SHADE 0             // 1: also tone-shade the pixel into colour 0 (Renderer.draw_illustration)
 #endif
+#ifndef CROSS_LIST
+#define CROSS_LIST 0        // 1: also list the crossings stored, for the strokes (cross_list.glsl)
+#endif
 #include "gbuffer_fetch.glsl"
 #if SHADE
 #include "shade.glsl"
@@ -46,6 +49,11 @@ layout(r32ui, binding = 1) uniform coherent uimage2D u_tiles_img;
 layout(r32ui, binding = 6) uniform writeonly uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
 layout(r32ui, binding = 7) uniform writeonly uimage2D u_cross_v;
 #include "line_list.glsl"
+#if CROSS_LIST
+#include "cross_list.glsl"
+#else
+void list_cross(ivec2 q, uint vertical) {}
+#endif
 uniform int u_reach;        // line search radius + 1 (a spilled bit lies one pixel away)
 
 uniform uint u_pass;         // this pass's number (Renderer._next_pass): tile flags and edge bits carry it
@@ -158,10 +166,10 @@ void main() {
     // each pair's crossing is stored at its first pixel, by that pixel or, when it is
     // background (no fragment), by the foreground second pixel: one writer per texel
     uint tag = u_pass << 12;
-    if (cr != 0u) imageStore(u_cross_h, x, uvec4(cr | tag));
-    if (!h_1.fg && cl != 0u) imageStore(u_cross_h, x - H, uvec4(cl | tag));
-    if (cd != 0u) imageStore(u_cross_v, x, uvec4(cd | tag));
-    if (!v_1.fg && cu != 0u) imageStore(u_cross_v, x - V, uvec4(cu | tag));
+    if (cr != 0u) { imageStore(u_cross_h, x, uvec4(cr | tag)); list_cross(x, 0u); }
+    if (!h_1.fg && cl != 0u) { imageStore(u_cross_h, x - H, uvec4(cl | tag)); list_cross(x - H, 0u); }
+    if (cd != 0u) { imageStore(u_cross_v, x, uvec4(cd | tag)); list_cross(x, 1u); }
+    if (!v_1.fg && cu != 0u) { imageStore(u_cross_v, x - V, uvec4(cu | tag)); list_cross(x - V, 1u); }
 #if SHADE
     o_color = vec4(shade(x, c.id, c.n), 1.0);
 #endif

@@ -478,3 +478,21 @@ def test_hard_curvature_is_no_crease_stroke():
     # pixel: a crease in the mask, no stroke
     flip = edges([-60, -70, -80, -87, 87, 80, 70, 60, 60, 60, 60, 60])
     assert flip.crease[:, 3].any() and not np.any(flip.crossings["kinds_h"][:, 3] & 2)
+
+
+def test_strokes_after_an_unlisted_edge_pass_match_the_frame(renderer):
+    """The strokes read the crossings from a list that the frame's edge pass makes as it stores
+    them; after `draw_edges` (which makes none) the renderer lists them itself: the same image."""
+    from datapaths import DATA
+
+    scene = load_scene(os.path.join(DATA, "newell_teapot_schneider1990.txt"))
+    st = replace(scene.style, subpixel_lines=True, line_weights="two")
+    framed = renderer.render(scene, None, (384, 384), st)
+    renderer.draw_gbuffer()
+    renderer.draw_edges(st.crease_angle)
+    renderer.draw_composite(st)
+    composed = renderer.read_image()
+    d = np.abs(framed.astype(int) - composed.astype(int))
+    dark = framed.min(-1) < 128
+    assert dark.sum() > 2000  # the lines are there
+    assert d.max() <= 1, (d.max(), (d > 1).sum())

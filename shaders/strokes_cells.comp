@@ -1,30 +1,31 @@
 #version 430
-// Strokes, step 1: the edge pass's crossings joined into line segments, one dual cell per
-// fragment (the cell whose lower-left corner is this pixel's centre) on the listed tiles
-// (line_tiles.vert), written to the cell image for strokes.frag.
+// Strokes, step 1: the edge pass's crossings joined into line segments in the dual cells (whose
+// corners are pixel centres), the cells that hold one appended to the cell list
+// (stroke_cells.glsl), from which strokes_scatter.comp writes the distance images.  One
+// invocation per listed crossing (cross_list.glsl; an indirect dispatch), for the two cells on
+// its sides; a cell is joined from its first edge that holds a crossing, so once.
 //
-// The crossings lie on the edges of the dual grid (whose vertices are pixel centres); inside each
-// cell they are joined as marching squares joins the zero crossings of a field: two crossings make
-// one segment, three a T-junction (the two on opposite edges make the through line, the third a
-// stub to its nearest point on it), four two segments (the pairing of equal kinds, else the
-// shorter one).  A crossing with no partner in either of its cells ends the line there, so a lone
-// crossing draws nothing, and nor does the ring of crossings around a pixel unlike all four of its
-// neighbours (a pinhole).
+// The crossings lie on the edges of the dual grid; inside each cell they are joined as marching
+// squares joins the zero crossings of a field: two crossings make one segment, three a
+// T-junction (the two on opposite edges make the through line, the third a stub to its nearest
+// point on it), four two segments (the pairing of equal kinds, else the shorter one).  A
+// crossing with no partner in either of its cells ends the line there, so a lone crossing draws
+// nothing, and nor does the ring of crossings around a pixel unlike all four of its neighbours
+// (a pinhole).
 // gbuffer_npr/strokes.py holds the same rules.
-//
-// Each cell holds up to two segments, their ends in the cell's coordinates ([0, 1]^2 from its
-// lower-left corner) as four unorm8 (x: the first segment, y: the second), and in z the kinds of
-// both (k0 | k1 << 3, 0 for none) under the pass's number (<< 8): a cell this pass did not write,
-// or one with no segment, reads as empty.
+layout(local_size_x = 64) in;
+#ifndef LINE_RADIUS
+#define LINE_RADIUS 1               // K: pixels farther than K + 1 from a line get none of its ink
+#endif
+#include "cross_list.glsl"
+#include "stroke_cells.glsl"
+uniform ivec2 u_size;
 layout(r32ui, binding = 6) uniform readonly uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
 layout(r32ui, binding = 7) uniform readonly uimage2D u_cross_v;
 uniform uint u_pass;            // the edge pass whose crossings count (older ones are stale)
-layout(location = 0) out uvec4 o_cell;
 
 uint kinds_of(uint e) { return (e >> 12) == u_pass ? ((e >> 8) & 7u) : 0u; }
 float t_of(uint e) { return float(e & 255u) * (1.0 / 255.0); }
-
-
 
 vec2 closest(vec2 p, vec2 a, vec2 b) {
     vec2 ab = b - a;
@@ -39,13 +40,15 @@ bool isolated(ivec2 q) {
         && kinds_of(imageLoad(u_cross_v, q).r) != 0u && kinds_of(imageLoad(u_cross_v, q + ivec2(0, 1)).r) != 0u;
 }
 
-void main() {
-    ivec2 c = ivec2(gl_FragCoord.xy);
+// cell c (lower-left corner at pixel c's centre), from its edge `edge`
+void cell(ivec2 c, int edge) {
+    if (c.x < 0 || c.y < 0 || c.x >= u_size.x || c.y >= u_size.y) return;
     // edges in cyclic order: 0 bottom, 1 right, 2 top, 3 left; vertical pairs are stored at
     // their upper pixel, t from it downward
     uint e[4] = uint[](imageLoad(u_cross_h, c).r, imageLoad(u_cross_v, c + ivec2(1, 1)).r,
                        imageLoad(u_cross_h, c + ivec2(0, 1)).r, imageLoad(u_cross_v, c + ivec2(0, 1)).r);
     uint k[4] = uint[](kinds_of(e[0]), kinds_of(e[1]), kinds_of(e[2]), kinds_of(e[3]));
+    if ((k[0] != 0u ? 0 : (k[1] != 0u ? 1 : (k[2] != 0u ? 2 : 3))) != edge) return;  // drawn from its first crossing
     int n = int(k[0] != 0u) + int(k[1] != 0u) + int(k[2] != 0u) + int(k[3] != 0u);
     vec2 x[4] = vec2[](vec2(t_of(e[0]), 0.0), vec2(1.0, 1.0 - t_of(e[1])), vec2(t_of(e[2]), 1.0),
                        vec2(0.0, 1.0 - t_of(e[3])));
@@ -76,5 +79,24 @@ void main() {
         s1 = vec4(x[q.z], x[q.w]);
         kinds = (k[q.x] | k[q.y]) | ((k[q.z] | k[q.w]) << 3);
     }
-    o_cell = uvec4(packUnorm4x8(s0), packUnorm4x8(s1), kinds != 0u ? (kinds | (u_pass << 8)) : 0u, 0u);
+    if (kinds == 0u) return;
+    uint slot = atomicAdd(n_cells, 1u);
+    atomicMax(groups_x, ((slot + 1u) * uint(NPIX * NPIX) + 63u) / 64u);
+    cells[slot] = uvec4(uint(c.x) | uint(c.y) << 16, packUnorm4x8(s0), packUnorm4x8(s1), kinds);
+}
+
+void main() {
+    uint n = gl_GlobalInvocationID.x;
+    if (n >= cl_count) return;
+    uint e = cl_entries[n];
+    ivec2 q = ivec2(e & 0x7fffu, e >> 16);
+    // a horizontal pair's crossing at q is the bottom edge of cell q and the top of cell q - (0, 1);
+    // a vertical pair's (q, q - (0, 1)) the left edge of cell q - (0, 1) and the right of q - (1, 1)
+    if (((e >> 15) & 1u) == 0u) {
+        cell(q, 0);
+        cell(q - ivec2(0, 1), 2);
+    } else {
+        cell(q - ivec2(0, 1), 3);
+        cell(q - ivec2(1, 1), 1);
+    }
 }
