@@ -146,6 +146,7 @@ class Renderer:
         self._box_key, self._box = None, None  # the foreground passes' scissor box, per view
         self._pieces = None  # line pieces in this view: the boundary's, then the contour's (pieces.comp)
         self._pieces_count = None  # pieces.comp's indirect dispatch and the number of pieces
+        self._contour_key = None  # (pieces buffer, its mesh entry, vertex buffers, size) contours.comp last filled it for
         self._pieces_entry = None  # the mesh entry whose boundary the pieces buffer holds
         self._pieces_origin = np.zeros(3)  # the world point its positions are relative to
         self._pieces_ready = None  # (entry, camera, size, boundary pieces) the buffer holds pieces for
@@ -337,7 +338,8 @@ class Renderer:
         in the pieces buffer (`_upload_boundary`), and contours.comp appends the smooth contour's,
         found on the G-buffer pass's vertex buffers, one invocation a triangle.  It needs only
         those, so it runs before the G-buffer draw: on llvmpipe a dispatch first finishes the
-        drawing queued before it."""
+        drawing queued before it.  A view drawn again (the same mesh, camera and size) keeps the
+        pieces its last frame found."""
         self._pieces_ready = None
         if self.entry is None or self.scene is None or self.entry.mesh.n_triangles == 0:
             return
@@ -346,6 +348,12 @@ class Renderer:
         bufs = self.gpass.upload(self.entry.mesh, cam)
         nt = int(bufs.n_triangles)
         nb = self._upload_boundary(nt)
+        key = (self._pieces, self._pieces_entry, bufs, self.size)
+        if self._contour_key is not None and all(a is b for a, b in zip(key[:3], self._contour_key[:3])) \
+                and key[3] == self._contour_key[3]:
+            self._pieces_ready = (self.entry, cam, self.size, nb)  # this view's pieces are in the buffer
+            return
+        self._contour_key = None
         self._pieces_count.write(np.array([(nb + 63) // 64, 1, 1, nb], np.uint32).tobytes())
         comp = self._programs.compute("contours.comp")
         for unit, b in ((0, bufs.buffers[0]), (1, bufs.buffers[1]), (2, bufs.buffers[3]), (3, bufs.ibo),
@@ -358,6 +366,7 @@ class Renderer:
                          "u_capacity": nb + nt})
         comp.run(gx, (groups + gx - 1) // gx)  # the edge pass's barrier orders its writes before pieces.comp
         self._pieces_ready = (self.entry, cam, self.size, nb)
+        self._contour_key = key
 
     def _pieces_pass(self) -> None:
         """Contour crossings onto the line pieces of this view (`_contour_pieces`): pieces.comp,
@@ -818,7 +827,7 @@ class Renderer:
         self._programs.release()
         self.gpass.release()
         self._mesh = None
-        self._pieces_entry = self._pieces_ready = self._cross_listed = None
+        self._pieces_entry = self._pieces_ready = self._cross_listed = self._contour_key = None
         self._tables_key = self._out_key = self._cull_key = None
         self._tiles_radius = -1
 

@@ -411,6 +411,9 @@ def sample_lines(polylines, gap: float = 0.25) -> tuple[np.ndarray, np.ndarray, 
     return np.vstack(P), np.vstack(T), np.concatenate(L)
 
 
+CHUNK = 20000  # line samples integrated at a time in `stroke_figures`
+
+
 def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float = 0.25, margin: float = 3.0,
                    others=None) -> dict:
     """How well a drawing draws given true lines: ink across each line and where it sits.
@@ -491,19 +494,26 @@ def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float 
     if not keep.any():
         return res
     Pk, Nk = P[keep], N[keep]
-    ds = 0.05
+    # the darkness across each sample, bilinear between pixel centres (piecewise linear along the
+    # normal, kinked where it crosses a row or column of centres), summed at ds steps: a tenth of
+    # a pixel puts the ink within 1% and the centroid within 0.01 px of the exact integrals
+    ds = 0.1
     s = np.arange(-reach, reach + ds / 2, ds)
-    X = Pk[:, None, 0] + s[None, :] * Nk[:, None, 0]
-    Y = Pk[:, None, 1] + s[None, :] * Nk[:, None, 1]
-    v = _bilinear(darkness, X.ravel(), Y.ravel()).reshape(X.shape)
-    ink = v.sum(1) * ds
+    ink, first = np.empty(len(Pk)), np.empty(len(Pk))
+    for lo in range(0, len(Pk), CHUNK):  # bounded memory: CHUNK x len(s) samples at a time
+        hi = min(lo + CHUNK, len(Pk))
+        X = Pk[lo:hi, None, 0] + s[None, :] * Nk[lo:hi, None, 0]
+        Y = Pk[lo:hi, None, 1] + s[None, :] * Nk[lo:hi, None, 1]
+        v = _bilinear(darkness, X.ravel(), Y.ravel()).reshape(X.shape)
+        ink[lo:hi], first[lo:hi] = v.sum(1), v @ s
+    cent = np.abs(first / np.maximum(ink, 1e-12))
+    ink *= ds
     med = float(np.median(ink))
     res["n_samples"] = int(len(ink))
     if med <= 0:
         res["gap_share"] = 1.0
         return res
     inked = ink > 0.5 * med
-    cent = np.abs((v * s[None, :]).sum(1) / np.maximum(v.sum(1), 1e-12))
     res["centroid_p95_px"] = float(np.percentile(cent[inked], 95)) if inked.any() else None
     res["ink_spread"] = float(np.median(np.abs(ink - med)) / med)
     res["gap_share"] = float(np.mean(~inked))

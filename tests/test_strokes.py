@@ -496,3 +496,26 @@ def test_strokes_after_an_unlisted_edge_pass_match_the_frame(renderer):
     dark = framed.min(-1) < 128
     assert dark.sum() > 2000  # the lines are there
     assert d.max() <= 1, (d.max(), (d > 1).sum())
+
+
+def test_a_view_drawn_again_or_after_another_matches_pieces_found_anew(gl_ctx):
+    """A renderer keeps the line pieces of the view it drew last; drawing that view again, or
+    another view, or the first one after it, gives the image of pieces found anew."""
+    from datapaths import DATA
+
+    scene = load_scene(os.path.join(DATA, "newell_teapot_schneider1990.txt"))
+    size = (320, 320)
+    cam_a = scene.resolved_camera(size)
+    cam_b = replace(cam_a, eye=tuple(np.asarray(cam_a.eye) * np.array([1.0, 1.0, -1.0])))
+    def draw(r, cam):  # one mesh for every view (as the window keeps it), so only the view changes
+        r.draw_frame(scene, cam, size, reuse_mesh=True)
+        return r.read_image()
+
+    views = (cam_a, cam_a, cam_b, cam_a)
+    with Renderer(gl_ctx) as used:
+        seen = [draw(used, c) for c in views]
+    with Renderer(gl_ctx) as fresh:  # the same mesh, its pieces found anew for every frame
+        for c, img in zip(views, seen):
+            fresh._contour_key = None
+            assert np.array_equal(img, draw(fresh, c))
+    assert not np.array_equal(seen[0], seen[2])
