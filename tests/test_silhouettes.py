@@ -408,6 +408,104 @@ def test_crease_only_where_the_normal_jumps(scenes):
         assert sample_lines(sc.surfaces, build_boundaries(sc.surfaces), cam, SIZE, 40.0) == []
 
 
+def _reference_lines(S, bm, cam, size, crease_angle):
+    """`sample_lines` one spec at a time, straight from `NurbsSurface.evaluate`, `derivatives`
+    and `normals` (the tangents across a shared boundary: the cross derivative less its part
+    along the boundary)."""
+    cos_lim = np.cos(np.radians(crease_angle))
+
+    def on_side(s, side, f):
+        (u0, u1), (v0, v1) = s.domain
+        fixed = {"u0": u0, "u1": u1, "v0": v0, "v1": v1}[side]
+        run = v0 + (v1 - v0) * f if side[0] == "u" else u0 + (u1 - u0) * f
+        return (np.full_like(f, fixed), run) if side[0] == "u" else (run, np.full_like(f, fixed))
+
+    def inward(s, side, u, v):
+        D = s.derivatives(u, v, 1)
+        along, across = (D[0, 1], D[1, 0]) if side[0] == "u" else (D[1, 0], D[0, 1])
+        T = along / np.linalg.norm(along, axis=-1, keepdims=True)
+        c = across - np.sum(across * T, -1, keepdims=True) * T
+        return (1.0 if side[1] == "0" else -1.0) * c / np.linalg.norm(c, axis=-1, keepdims=True)
+
+    out, partial = [], set()
+    for spec in bm.specs:
+        s = S[spec.surface]
+
+        def uv(t):
+            return (np.full_like(t, spec.value), t) if spec.fixed == "u" else (t, np.full_like(t, spec.value))
+
+        px = cam.project(s.evaluate(*uv(np.linspace(spec.t0, spec.t1, 65))), size)
+        n = int(np.clip(np.ceil(np.linalg.norm(np.diff(px, axis=0), axis=1).sum()) + 1, 9, 20001))
+        t = np.linspace(spec.t0, spec.t1, n)
+        f = (t - spec.t0) / (spec.t1 - spec.t0)
+        if spec.kind == "crease":
+            (u0, u1), (v0, v1) = s.domain
+            eps = 1e-7 * ((u1 - u0) if spec.fixed == "u" else (v1 - v0))
+            a, b = np.full_like(t, spec.value - eps), np.full_like(t, spec.value + eps)
+            na, nb = (s.normals(a, t), s.normals(b, t)) if spec.fixed == "u" else (s.normals(t, a), s.normals(t, b))
+            mask = np.sum(na * nb, -1) < cos_lim
+        elif spec.partner is None:
+            mask = np.ones(n, bool)
+        else:
+            sb, side_b, rev = spec.partner
+            ta = inward(s, spec.side, *on_side(s, spec.side, f))
+            tb = inward(S[sb], side_b, *on_side(S[sb], side_b, 1.0 - f if rev else f))
+            mask = -np.sum(ta * tb, -1) < cos_lim
+        if mask.any() and not mask.all():
+            partial.add(spec.kind)
+        u, v = uv(t)
+        X = s.evaluate(u, v)
+        closed = bool(mask.all() and np.linalg.norm(X[0] - X[-1]) <= 1e-9 * np.ptp(X, axis=0).max())
+        m = np.diff(np.r_[0, mask.astype(int), 0])
+        for i, j in zip(np.nonzero(m == 1)[0], np.nonzero(m == -1)[0]):
+            if j - i >= 2:
+                j = j - 1 if closed else j
+                out.append((spec.kind, spec.surface, np.stack([u[i:j], v[i:j]], -1), X[i:j], closed))
+    return out, partial
+
+
+@pytest.mark.parametrize("batch", [None, (7, 50)])
+def test_sample_lines_match_each_line_evaluated_on_its_own(batch, monkeypatch):
+    from gbuffer_npr.silhouettes import boundaries
+    from gbuffer_npr.silhouettes.boundaries import sample_lines
+
+    if batch is not None:  # evaluations and line batches cut mid-line
+        monkeypatch.setattr(boundaries, "EVAL_CHUNK", batch[0])
+        monkeypatch.setattr(boundaries, "LINE_BATCH", batch[1])
+    # A, flat; B, joined to A along x = 1, turning from flat (y = 0) to upright (y = 1): the
+    # shared boundary is drawn on part of its length only
+    lin = [0, 0, 1, 1]
+    A = NurbsSurface(1, 1, lin, lin, np.array([[[0, 0, 0], [0, 1, 0]], [[1, 0, 0], [1, 1, 0]]], float))
+    B = NurbsSurface(1, 1, lin, lin, np.array([[[1, 0, 0], [1, 1, 0]], [[2, 0, 0], [1, 1, 1]]], float))
+    # C: C0 at u = 0.5 (degree 1 in u, quadratic in v), its second half bent from 0 to 80 degrees
+    # along v: a crease drawn on part of its length
+    b = np.radians(80.0)
+    C = NurbsSurface(1, 2, [0, 0, 0.5, 1, 1], [0, 0, 0, 1, 1, 1], np.array(
+        [[[0, y, 3] for y in (0, 0.5, 1)], [[1, y, 3] for y in (0, 0.5, 1)],
+         [[2, 0, 3], [1.9, 0.5, 3.3], [1 + np.cos(b), 1, 3 + np.sin(b)]]], float))
+    # D: a rational cylinder (closed seam shared with itself, never drawn; circles drawn closed)
+    r = np.sqrt(0.5)
+    ring = np.array([[1, 0], [1, 1], [0, 1], [-1, 1], [-1, 0], [-1, -1], [0, -1], [1, -1], [1, 0]], float)
+    w = np.array([1, r, 1, r, 1, r, 1, r, 1])
+    D = NurbsSurface(2, 1, [0, 0, 0, .25, .25, .5, .5, .75, .75, 1, 1, 1], [0, 0, 1, 1],
+                     np.array([[[x + 4, y, 0], [x + 4, y, 1]] for x, y in 0.5 * ring]),
+                     np.repeat(w[:, None], 2, 1))
+    S = [A, C, B, D]
+    bm = build_boundaries(S)
+    assert any(s.partner is not None and s.partner[0] != s.surface for s in bm.specs)
+    cam = _cam((3.0, -6.0, 5.0), target=(2.0, 0.5, 0.8))
+    got = sample_lines(S, bm, cam, SIZE, 40.0)
+    want, partial = _reference_lines(S, bm, cam, SIZE, 40.0)
+    assert partial == {"boundary", "crease"}
+    assert any(w[4] for w in want)
+    assert len(got) == len(want)
+    for g, (kind, surface, uv, xyz, closed) in zip(got, want):
+        assert (g["kind"], g["surface"], g["closed"]) == (kind, surface, closed)
+        assert g["uv"].shape == uv.shape and g["xyz"].shape == xyz.shape
+        assert np.abs(g["uv"] - uv).max() <= 1e-12
+        assert np.abs(g["xyz"] - xyz).max() <= 1e-12
+
+
 # ---------------------------------------------------------------------------- output
 def test_json_and_svg(scenes, gl_ctx):
     sc = scenes["torus"]

@@ -13,7 +13,7 @@ kept where the normals on the two sides of the knot actually differ by more than
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -46,15 +46,22 @@ class BoundaryModel:
     shared: list = field(default_factory=list)  # (sa, side_a, sb, side_b, reversed)
 
 
+def _sides_uv(dom, side, t):
+    """(u, v) at fraction t along boundary `side` (an index into SIDES) of the domain
+    dom = (..., 4) = u0, u1, v0, v1; dom[..., 0], side and t broadcast together."""
+    dom = np.asarray(dom, np.float64)
+    u0, u1, v0, v1 = dom[..., 0], dom[..., 1], dom[..., 2], dom[..., 3]
+    on_u = np.asarray(side) < 2
+    upper = np.asarray(side) % 2 == 1
+    fixed = np.where(on_u, np.where(upper, u1, u0), np.where(upper, v1, v0))
+    run = np.where(on_u, v0 + (v1 - v0) * t, u0 + (u1 - u0) * t)
+    return np.where(on_u, fixed, run), np.where(on_u, run, fixed)
+
+
 def _side_params(s, side, t):
+    """(u, v) at fractions t along boundary `side` ('u0', 'u1', 'v0' or 'v1') of surface s."""
     (u0, u1), (v0, v1) = s.domain
-    if side == "u0":
-        return np.full_like(t, u0), v0 + (v1 - v0) * t
-    if side == "u1":
-        return np.full_like(t, u1), v0 + (v1 - v0) * t
-    if side == "v0":
-        return u0 + (u1 - u0) * t, np.full_like(t, v0)
-    return u0 + (u1 - u0) * t, np.full_like(t, v1)
+    return _sides_uv([u0, u1, v0, v1], SIDES.index(side), np.asarray(t, np.float64))
 
 
 def build_boundaries(surfaces) -> BoundaryModel:
@@ -113,12 +120,29 @@ def build_boundaries(surfaces) -> BoundaryModel:
     return model
 
 
-def _inward_tangent(s, side, u, v):
-    """Unit tangent across the boundary, pointing into the surface, perpendicular to the boundary."""
-    D = s.derivatives(u, v, 1)
-    Su, Sv = D[1, 0], D[0, 1]
-    along, across = (Sv, Su) if side[0] == "u" else (Su, Sv)
-    sign = 1.0 if side[1] == "0" else -1.0
+EVAL_CHUNK = 1 << 16  # points per batched surface evaluation (bounds its temporaries)
+LINE_BATCH = 1 << 20  # line samples (or probes) handled together in `sample_lines` (bounds its flat arrays)
+
+
+def _chunked(fn, sid, u, v) -> tuple:
+    """fn(sid, u, v) -> tuple of per-point arrays, over consecutive chunks of the points, joined."""
+    parts = [fn(sid[i:i + EVAL_CHUNK], u[i:i + EVAL_CHUNK], v[i:i + EVAL_CHUNK])
+             for i in range(0, max(len(u), 1), EVAL_CHUNK)]
+    return tuple(np.concatenate(p) for p in zip(*parts))
+
+
+def _points(pack, sid, u, v) -> np.ndarray:
+    """Points (N, 3) of pack's surfaces sid[i] at (u[i], v[i])."""
+    return _chunked(lambda s, a, b: (pack.evaluate(s, a, b),), sid, u, v)[0]
+
+
+def _inward_tangents(Su, Sv, side):
+    """Unit tangents (N, 3) across boundaries side[i] (indices into SIDES), pointing into the
+    surface, perpendicular to the boundary, from the partial derivatives Su, Sv (N, 3) there;
+    NaN where the boundary or the cross direction degenerates."""
+    on_u = (np.asarray(side) < 2)[:, None]
+    sign = np.where(np.asarray(side) % 2 == 0, 1.0, -1.0)[:, None]
+    along, across = np.where(on_u, Sv, Su), np.where(on_u, Su, Sv)
     T = along / np.linalg.norm(along, axis=-1, keepdims=True).clip(1e-300)
     c = across - np.sum(across * T, -1, keepdims=True) * T
     nc = np.linalg.norm(c, axis=-1, keepdims=True)
@@ -127,31 +151,141 @@ def _inward_tangent(s, side, u, v):
     return np.where(degenerate, np.nan, sign * c / nc.clip(1e-300))
 
 
+class _SpecTable:
+    """The fields of many LineSpecs as arrays (one entry per spec), with the surfaces' domains."""
+
+    def __init__(self, surfaces, specs):
+        self.dom = np.array([[*s.domain[0], *s.domain[1]] for s in surfaces], np.float64).reshape(-1, 4)
+        self.crease = np.array([sp.kind == "crease" for sp in specs], bool)
+        self.surface = np.array([sp.surface for sp in specs], np.int64)
+        self.fixed_u = np.array([sp.fixed == "u" for sp in specs], bool)
+        self.value = np.array([sp.value for sp in specs], np.float64)
+        self.t0 = np.array([sp.t0 for sp in specs], np.float64)
+        self.t1 = np.array([sp.t1 for sp in specs], np.float64)
+        self.paired = np.array([sp.partner is not None for sp in specs], bool)
+        self.side = np.array([SIDES.index(sp.side) if sp.side else 0 for sp in specs], np.int64)
+        self.partner = np.array([sp.partner[0] if sp.partner else 0 for sp in specs], np.int64)
+        self.partner_side = np.array([SIDES.index(sp.partner[1]) if sp.partner else 0 for sp in specs], np.int64)
+        self.rev = np.array([bool(sp.partner[2]) if sp.partner else False for sp in specs], bool)
+
+    def uv(self, k, t):
+        """(u, v) of the points at running parameters t[i] along specs k[i]."""
+        fu = self.fixed_u[k]
+        val = self.value[k]
+        return np.where(fu, val, t), np.where(fu, t, val)
+
+    def linspace(self, idx, n):
+        """np.linspace(t0, t1, n[i]) of specs idx[i], end to end: (spec index, t) per point."""
+        k = np.repeat(idx, n)
+        first = np.cumsum(n) - n
+        step = (self.t1[idx] - self.t0[idx]) / (n - 1)
+        t = (np.arange(len(k)) - np.repeat(first, n)) * np.repeat(step, n) + self.t0[k]
+        t[first + n - 1] = self.t1[idx]
+        return k, t
+
+
+def _line_masks(pack, table: _SpecTable, k, t, crease_angle: float) -> np.ndarray:
+    """Where the points t[i] (running parameter) along specs k[i] are drawn (`line_mask` of
+    many specs at once): the inward tangents of both sides of every shared boundary point, and
+    the normals a little before and after every crease point, each in one batched evaluation."""
+    cos_lim = np.cos(np.radians(crease_angle))
+    mask = np.ones(len(t), bool)
+    sel = np.nonzero(table.paired[k] & ~table.crease[k])[0]
+    if sel.size:
+        kk = k[sel]
+        f = (t[sel] - table.t0[kk]) / (table.t1[kk] - table.t0[kk])
+        sa, sb = table.surface[kk], table.partner[kk]
+        ua, va = _sides_uv(table.dom[sa], table.side[kk], f)
+        ub, vb = _sides_uv(table.dom[sb], table.partner_side[kk], np.where(table.rev[kk], 1.0 - f, f))
+
+        def tangents(sid, u, v):
+            D = pack.derivatives(sid, u, v, 1)
+            return D[1, 0].T, D[0, 1].T
+
+        Su, Sv = _chunked(tangents, np.r_[sa, sb], np.r_[ua, ub], np.r_[va, vb])
+        T = _inward_tangents(Su, Sv, np.r_[table.side[kk], table.partner_side[kk]])
+        bend_cos = -np.sum(T[:len(sel)] * T[len(sel):], -1)  # 1 for a smooth join, -1 for a fin; NaN where degenerate
+        mask[sel] = bend_cos < cos_lim  # NaN (a pole on the boundary) is no line
+    sel = np.nonzero(table.crease[k])[0]
+    if sel.size:
+        kk = k[sel]
+        sid = table.surface[kk]
+        fu = table.fixed_u[kk]
+        dom = table.dom[sid]
+        eps = 1e-7 * np.where(fu, dom[:, 1] - dom[:, 0], dom[:, 3] - dom[:, 2])
+        a, b = table.value[kk] - eps, table.value[kk] + eps
+        ts = t[sel]
+        u = np.r_[np.where(fu, a, ts), np.where(fu, b, ts)]
+        v = np.r_[np.where(fu, ts, a), np.where(fu, ts, b)]
+        N = _chunked(lambda s, uu, vv: pack.points_normals(s, uu, vv)[1:], np.r_[sid, sid], u, v)[0]
+        mask[sel] = np.sum(N[:len(sel)] * N[len(sel):], -1) < cos_lim
+    return mask
+
+
 def line_mask(surfaces, spec: LineSpec, t: np.ndarray, crease_angle: float) -> np.ndarray:
     """Where along spec (running parameter values t) the line is drawn."""
-    s = surfaces[spec.surface]
-    cos_lim = np.cos(np.radians(crease_angle))
-    if spec.kind == "boundary":
-        if spec.partner is None:
-            return np.ones(len(t), bool)
-        u, v = _side_params(s, spec.side, (t - spec.t0) / (spec.t1 - spec.t0))
-        ta = _inward_tangent(s, spec.side, u, v)
-        sb, side_b, rev = spec.partner
-        f = (t - spec.t0) / (spec.t1 - spec.t0)
-        ub, vb = _side_params(surfaces[sb], side_b, 1.0 - f if rev else f)
-        tb = _inward_tangent(surfaces[sb], side_b, ub, vb)
-        bend_cos = -np.sum(ta * tb, -1)  # 1 for a smooth join, -1 for a fin; NaN where degenerate
-        return bend_cos < cos_lim  # NaN (a pole on the boundary) is no line
-    (u0, u1), (v0, v1) = s.domain
-    if spec.fixed == "u":
-        eps = 1e-7 * (u1 - u0)
-        na = s.normals(np.full_like(t, spec.value - eps), t)
-        nb = s.normals(np.full_like(t, spec.value + eps), t)
-    else:
-        eps = 1e-7 * (v1 - v0)
-        na = s.normals(t, np.full_like(t, spec.value - eps))
-        nb = s.normals(t, np.full_like(t, spec.value + eps))
-    return np.sum(na * nb, -1) < cos_lim
+    from ..nurbs.batch import SurfacePack
+
+    ids = [spec.surface] + ([spec.partner[0]] if spec.partner is not None else [])
+    local = replace(spec, surface=0, partner=None if spec.partner is None else (1, *spec.partner[1:]))
+    sub = [surfaces[i] for i in ids]
+    t = np.asarray(t, np.float64)
+    return _line_masks(SurfacePack(sub), _SpecTable(sub, [local]), np.zeros(len(t), np.int64), t, crease_angle)
+
+
+def _sample_counts(pack, table: _SpecTable, idx, camera, size, seg_px: float) -> np.ndarray:
+    """Samples per line idx[i]: about one per seg_px of its length in the image, measured on 65
+    probes (at least 9, at most 20001; 65 where the length is not finite)."""
+    k, t = table.linspace(idx, np.full(len(idx), 65))
+    px = camera.project(_points(pack, table.surface[k], *table.uv(k, t)), size).reshape(len(idx), 65, 2)
+    L = np.nansum(np.linalg.norm(np.diff(px, axis=1), axis=-1), axis=1)
+    return np.where(np.isfinite(L), np.clip(np.ceil(L / seg_px) + 1, 9, 20001), 65).astype(np.int64)
+
+
+def _drawn_runs(pack, table: _SpecTable, specs, idx, n, crease_angle: float) -> list:
+    """The runs where lines idx[i], sampled at n[i] points each, are drawn (`sample_lines`'s
+    dicts, in order): masks at all samples, then the points of the lines drawn anywhere, the
+    runs cut from those flat arrays."""
+    k, t = table.linspace(idx, n)
+    mask = _line_masks(pack, table, k, t, crease_angle)
+    drawn = np.logical_or.reduceat(mask, np.cumsum(n) - n)
+    if not drawn.any():
+        return []
+    keep = np.repeat(drawn, n)  # the points of the lines drawn anywhere
+    k, t, mask = k[keep], t[keep], mask[keep]
+    lines, n = idx[drawn], n[drawn]
+    first = np.cumsum(n) - n
+    last = first + n - 1
+    u, v = table.uv(k, t)
+    X = _points(pack, table.surface[k], u, v)
+    UV = np.stack([u, v], -1)
+    extent = (np.maximum.reduceat(X, first) - np.minimum.reduceat(X, first)).max(1)
+    closed = np.logical_and.reduceat(mask, first) & (np.linalg.norm(X[first] - X[last], axis=1)
+                                                    <= 1e-9 * (extent + 1e-300))
+    # runs of mask, none across two lines
+    prev_off = np.r_[True, ~mask[:-1]]
+    prev_off[first] = True
+    next_off = np.r_[~mask[1:], True]
+    next_off[last] = True
+    starts = np.nonzero(mask & prev_off)[0]
+    ends = np.nonzero(mask & next_off)[0] + 1
+    line_of = np.searchsorted(first, starts, side="right") - 1
+    out = []
+    for a, b, j in zip(starts.tolist(), ends.tolist(), line_of.tolist()):
+        if b - a < 2:
+            continue
+        c = bool(closed[j])
+        spec = specs[lines[j]]
+        b = b - 1 if c else b
+        out.append(dict(kind=spec.kind, surface=spec.surface, uv=UV[a:b], xyz=X[a:b], closed=c))
+    return out
+
+
+def _batches(sizes) -> list:
+    """Consecutive runs of indices into sizes, each adding up to about LINE_BATCH at most (one
+    index at least)."""
+    g = (np.cumsum(sizes) - sizes) // LINE_BATCH
+    return np.split(np.arange(len(sizes)), np.flatnonzero(np.diff(g)) + 1)
 
 
 def sample_lines(surfaces, model: BoundaryModel, camera, size, crease_angle: float, seg_px: float = 1.0):
@@ -159,35 +293,20 @@ def sample_lines(surfaces, model: BoundaryModel, camera, size, crease_angle: flo
 
     Returns a list of dicts: kind, surface (0-based), uv (n, 2), xyz (n, 3), closed.
     Points are about seg_px apart in the image (at least 9 per line).
+
+    The lines are evaluated together through one `SurfacePack`, in batches of about LINE_BATCH
+    points: first their probes (`_sample_counts`), then their samples (`_drawn_runs`).
     """
-    out = []
-    for spec in model.specs:
-        s = surfaces[spec.surface]
-        t = np.linspace(spec.t0, spec.t1, 65)
-        u, v = (np.full_like(t, spec.value), t) if spec.fixed == "u" else (t, np.full_like(t, spec.value))
-        px = camera.project(s.evaluate(u, v), size)
-        L = float(np.nansum(np.linalg.norm(np.diff(px, axis=0), axis=1)))
-        n = int(np.clip(np.ceil(L / seg_px) + 1, 9, 20001)) if np.isfinite(L) else 65
-        t = np.linspace(spec.t0, spec.t1, n)
-        mask = line_mask(surfaces, spec, t, crease_angle)
-        if not np.any(mask):
-            continue
-        u, v = (np.full_like(t, spec.value), t) if spec.fixed == "u" else (t, np.full_like(t, spec.value))
-        X = s.evaluate(u, v)
-        closed = bool(np.all(mask) and np.linalg.norm(X[0] - X[-1]) <= 1e-9 * (np.ptp(X, axis=0).max() + 1e-300))
-        # runs of mask
-        m = np.concatenate([[False], mask, [False]]).astype(np.int8)
-        starts = np.nonzero(np.diff(m) == 1)[0]
-        ends = np.nonzero(np.diff(m) == -1)[0]
-        for a, b in zip(starts, ends):
-            if b - a < 2:
-                continue
-            sl = slice(a, b)
-            xyz, uv = X[sl], np.stack([u[sl], v[sl]], -1)
-            if closed:
-                xyz, uv = xyz[:-1], uv[:-1]
-            out.append(dict(kind=spec.kind, surface=spec.surface, uv=uv, xyz=xyz, closed=closed))
-    return out
+    from ..nurbs.batch import SurfacePack
+
+    specs = model.specs
+    if not specs:
+        return []
+    pack = SurfacePack(surfaces)
+    table = _SpecTable(surfaces, specs)
+    n = np.concatenate([_sample_counts(pack, table, idx, camera, size, seg_px)
+                        for idx in _batches(np.full(len(specs), 65))])
+    return [run for idx in _batches(n) for run in _drawn_runs(pack, table, specs, idx, n[idx], crease_angle)]
 
 
 # ---------------------------------------------------------------------------- junctions
