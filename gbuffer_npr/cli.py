@@ -14,6 +14,7 @@ import sys
 import warnings
 
 from .errors import GLError, InputError, NprError
+from .limits import check_lines_memory
 
 PROG = "gbuffer-npr"
 EPILOG = "Exit status: 0 success, 2 bad input or usage, 3 no usable OpenGL (the message says what to install)."
@@ -452,6 +453,7 @@ def cmd_silhouettes(args):
     from .silhouettes import geometric_lines, lines_to_json, lines_to_svg
 
     scene, cam = load(args)
+    check_lines_memory(len(scene.surfaces), args.scene)  # before any work on them
     out, ext = _out(args, SILHOUETTES_FORMATS)
     crease = _crease_angle(args, scene)
     with Renderer(gl_context(args)) as r:  # visibility from the G-buffer at --tol-px
@@ -472,6 +474,7 @@ def cmd_check(args):
     from .io import write_json
 
     scene, cam = load(args)
+    check_lines_memory(len(scene.surfaces), args.scene)  # before any work on them
     out = _out(args, CHECK_FORMATS)[0] if args.out else None
     crease = _crease_angle(args, scene)
     res = check(scene, cam, args.size, tol=args.tol, crease_angle=crease, tol_px=args.tol_px, ctx=gl_context(args),

@@ -21,6 +21,12 @@ BYTES_PER_PIXEL = GBUFFER_GPU_BYTES_PER_PIXEL + HOST_BYTES_PER_PIXEL
 #: bytes per control point of a refined net: homogeneous Pw (32), points (24), weights (8), and
 #: the insertion temporaries (three more copies of Pw, 96).
 BYTES_PER_CONTROL_POINT = 160
+#: host bytes per surface of the geometric lines of one view (Srf-Node nets and crossings,
+#: boundary and trim samples, the exact visibility's candidates in their bounded batches), above
+#: the fixed LINES_BASE_BYTES of the libraries and one tessellation: measured peaks were 0.40 GB
+#: for the 32-patch teapot, 0.51 GB for a 213-face part and 1.12 GB for a 1,017-face part.
+BYTES_PER_LINE_SURFACE = 1_000_000
+LINES_BASE_BYTES = 400_000_000
 
 
 def memory_budget() -> int:
@@ -114,4 +120,30 @@ def check_control_net(n_u: int, n_v: int, where: str = "", max_bytes: int | None
         prefix = f"{where}: " if where else ""
         raise ResourceError(f"{prefix}refinement to a {n_u} x {n_v} control net would need about {_gb(need)}, "
                             f"above the memory budget of {_gb(budget)} (refine less or raise "
+                            "GBUFFER_NPR_MEMORY_BUDGET)")
+
+
+def check_lines_memory(n_surfaces: int, where: str = "", max_bytes: int | None = None) -> None:
+    """Refuse the geometric lines of a scene of `n_surfaces` surfaces whose estimated memory
+    (LINES_BASE_BYTES + n_surfaces * BYTES_PER_LINE_SURFACE) is above the budget, before any work.
+
+    Raises
+    ------
+    ResourceError
+        With the estimate and the budget in the message.
+
+    Examples
+    --------
+    >>> check_lines_memory(1017)
+    >>> check_lines_memory(1017, max_bytes=10**9)
+    Traceback (most recent call last):
+    ...
+    gbuffer_npr.errors.ResourceError: the geometric lines of 1017 surfaces would need about 1.42 GB, above the memory budget of 1.00 GB (draw fewer parts, or raise GBUFFER_NPR_MEMORY_BUDGET)
+    """
+    budget = memory_budget() if max_bytes is None else int(max_bytes)
+    need = LINES_BASE_BYTES + int(n_surfaces) * BYTES_PER_LINE_SURFACE
+    if need > budget:
+        prefix = f"{where}: " if where else ""
+        raise ResourceError(f"{prefix}the geometric lines of {int(n_surfaces)} surfaces would need about {_gb(need)}, "
+                            f"above the memory budget of {_gb(budget)} (draw fewer parts, or raise "
                             "GBUFFER_NPR_MEMORY_BUDGET)")

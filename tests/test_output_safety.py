@@ -265,6 +265,27 @@ def test_image_size_above_the_budget_is_refused_with_the_estimate():
         check_image_size((1001, 1000), max_bytes=budget)
 
 
+@pytest.mark.parametrize("command", ["silhouettes", "check"])
+def test_geometric_lines_above_the_budget_are_refused_before_any_work(tmp_path, command):
+    """A scene whose geometric lines are estimated above the budget is refused right after it is
+    read (exit 2, one line with the estimate); a budget just above the estimate lets it run."""
+    from gbuffer_npr.limits import BYTES_PER_LINE_SURFACE, LINES_BASE_BYTES
+
+    balls = {f"ball{i}": [sphere(center=(3.0 * i, 0.0, 0.0))] for i in range(3)}
+    scene = write_json_scene(tmp_path / "balls.json", balls,
+                             camera={"eye": [3, -12, 4], "target": [3, 0, 0], "up": [0, 0, 1], "fov_y_deg": 40})
+    need = LINES_BASE_BYTES + 3 * BYTES_PER_LINE_SURFACE
+    out = tmp_path / "lines.json"
+    args = ["--out", str(out)] if command == "silhouettes" else ["--json"]
+    r = _cli(command, scene, "--size", "96x96", *args, env={"GBUFFER_NPR_MEMORY_BUDGET": str(need - 1)})
+    lines = [ln for ln in r.stderr.splitlines() if ln.strip()]
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "geometric lines of 3 surfaces would need about" in lines[0] and "balls.json" in lines[0]
+    assert not out.exists() and r.stdout.strip() == ""
+    r = _cli(command, scene, "--size", "96x96", *args, env={"GBUFFER_NPR_MEMORY_BUDGET": str(need + 1)})
+    assert r.returncode == 0, r.stderr[-2000:]
+
+
 def test_image_size_budget_follows_the_environment(monkeypatch):
     from gbuffer_npr.errors import ResourceError
     from gbuffer_npr.limits import check_image_size

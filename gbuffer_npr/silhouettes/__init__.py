@@ -19,6 +19,7 @@ from .boundaries import BoundaryModel, build_boundaries, build_junctions, juncti
 from .intersections import intersection_curves
 from .srfnode import SrfNode
 from ..errors import InputError
+from ..limits import check_lines_memory
 from .hlr import RayCaster, exact_visibility, neighbour_pairs, silhouette_project
 from .svg import lines_to_svg
 from .visibility import visible_points
@@ -146,6 +147,7 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
     A. Gooch, "Interactive Non-Photorealistic Technical Illustration", MS thesis, Utah 1998, 4.1.
     """
     size = (int(size[0]), int(size[1]))
+    check_lines_memory(len(scene.surfaces))
     cam = scene.resolved_camera(size, camera)
     if model is None:
         lv = default_level(scene, cam, size) if level is None else level
