@@ -214,7 +214,7 @@ class Renderer:
         size = tuple(size or self.size)
         self.camera, self.size = cam, size
         if with_uv is None:
-            with_uv = self.scene.has_metal if self.scene is not None else True
+            with_uv = (self.scene.has_metal or self.scene.has_surface_colors) if self.scene is not None else True
         if pieces:
             self._contour_pieces()
         else:
@@ -251,7 +251,7 @@ class Renderer:
         defines = {"TILE": TILE, "FULLSCREEN_Z": -1.0, "SUBPIXEL": int(bool(subpixel)), "SHADE": int(tone is not None),
                    "CROSS_LIST": int(bool(listed))}
         if tone is not None:
-            defines.update(zip(("HAS_METAL", "MODE", "HIGHLIGHTS"), (int(x) for x in tone)))
+            defines.update(zip(("HAS_METAL", "MODE", "HIGHLIGHTS", "SURF_COLOR"), (int(x) for x in tone)))
         return self._program("fullscreen.vert", "edges.frag", defines)
 
     def draw_edges(self, crease_angle: float = 40.0, subpixel: bool = False,
@@ -515,9 +515,10 @@ class Renderer:
             out[f"kinds_{name}"] = k
         return out
 
-    def _composite_program(self, metal: bool, mode: int, highlights: bool):
+    def _composite_program(self, metal: bool, mode: int, highlights: bool, surface_colors: bool = False):
         return self._program("fullscreen.vert", "composite.frag",
-                             {"HAS_METAL": int(metal), "MODE": int(mode), "HIGHLIGHTS": int(highlights), "FULLSCREEN_Z": -1.0})
+                             {"HAS_METAL": int(metal), "MODE": int(mode), "HIGHLIGHTS": int(highlights),
+                              "SURF_COLOR": int(surface_colors), "FULLSCREEN_Z": -1.0})
 
     def _line_program(self, depth_weight: bool, radius: int):
         return self._program("line_tiles.vert", "lines.frag",
@@ -590,7 +591,8 @@ class Renderer:
         ctx.memory_barrier()  # the image's stores, before it is read or drawn into
 
     def _upload_tables(self, scene: Scene, style: Style, light_view) -> None:
-        """Per-part materials and per-surface metal data as 1-row float textures."""
+        """Per-part materials, per-surface metal data and per-surface colours (rgb, a = 1 where
+        the surface has its own) as 1-row float textures."""
         ctx = self.ctx
         e = self.entry
         mats = np.zeros((len(scene.parts) + 1, 4), np.float32)
@@ -598,11 +600,15 @@ class Renderer:
             mats[i + 1, :3] = p.material.color
             mats[i + 1, 3] = 1.0 if p.material.type == "metal" else 0.0
         metal = bool(mats[:, 3].any())
-        key = (id(scene), mats.tobytes())
+        n_surf = len(scene.surfaces)
+        own = np.zeros((n_surf + 1, 4), np.float32)
+        for i, srf in enumerate(scene.surfaces):  # one row per surface, as the material rows per part
+            if getattr(srf, "color", None) is not None:
+                own[i + 1] = (*srf.color, 1.0)
+        key = (id(scene), mats.tobytes(), own.tobytes())
         if not metal and self._tables is not None and self._tables_key == key:
             return  # view-independent without metal: the uploaded tables stand
         self._tables_key = key
-        n_surf = len(scene.surfaces)
         info = np.zeros((n_surf + 1, 4), np.float32)
         info[:, 2] = 1.0
         if metal:
@@ -614,21 +620,24 @@ class Renderer:
                 t.release()
         tm = ctx.texture((mats.shape[0], 1), 4, mats.tobytes(), dtype="f4")
         ts = ctx.texture((info.shape[0], 1), 4, info.tobytes(), dtype="f4")
-        for t in (tm, ts):
+        tc = ctx.texture((own.shape[0], 1), 4, own.tobytes(), dtype="f4")
+        for t in (tm, ts, tc):
             t.filter = (moderngl.NEAREST, moderngl.NEAREST)
-        self._tables = (tm, ts)
+        self._tables = (tm, ts, tc)
 
     def _tone_setup(self, style: Style, light: Light):
-        """Light in view space, the material tables, and the tone program key (metal, mode, highlights)."""
+        """Light in view space, the material tables, and the tone program key (metal, mode,
+        highlights, surface colours)."""
         scene = self.scene
         lv = np.asarray(light.view_direction(self.camera), dtype=np.float64)
         lv = lv / np.linalg.norm(lv)
         self._upload_tables(scene, style, lv)
         metal = scene.has_metal
-        return lv, (bool(metal), SHADING_MODES[style.shading], bool(style.highlights))
+        return lv, (bool(metal), SHADING_MODES[style.shading], bool(style.highlights), bool(scene.has_surface_colors))
 
     def _tone_uniforms(self, prog, style: Style, lv) -> None:
-        for i, (name, tex) in enumerate((("u_materials", self._tables[0]), ("u_surfinfo", self._tables[1]))):
+        for i, (name, tex) in enumerate((("u_materials", self._tables[0]), ("u_surfinfo", self._tables[1]),
+                                         ("u_surfcolors", self._tables[2]))):
             if prog.get(name, None) is not None:
                 tex.use(5 + i)
                 prog[name].value = 5 + i

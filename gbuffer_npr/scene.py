@@ -171,8 +171,14 @@ class Scene:
 
     @property
     def has_metal(self) -> bool:
-        """Whether any part has the metal material (the only reader of the surface and uv targets)."""
+        """Whether any part has the metal material (a reader of the surface and uv targets)."""
         return any(p.material.type == "metal" for p in self.parts)
+
+    @property
+    def has_surface_colors(self) -> bool:
+        """Whether any surface has its own colour (`NurbsSurface.color`: the shading then reads
+        the surface target)."""
+        return any(getattr(s, "color", None) is not None for s in self.surfaces)
 
     def control_points(self) -> np.ndarray:
         """Every surface's control points, (N, 3) world, cached per surface count.  Their convex

@@ -6,12 +6,20 @@
 #endif
 #include "tone.glsl"
 
-#if HAS_METAL
+#ifndef SURF_COLOR
+#define SURF_COLOR 0            // 1: some surfaces have their own colour (u_surfcolors)
+#endif
+#if HAS_METAL || SURF_COLOR
 layout(r32ui, binding = 4) uniform readonly uimage2D u_surface;
+#endif
+#if HAS_METAL
 layout(rg32f, binding = 5) uniform readonly image2D u_uv;
 #endif
 uniform sampler2D u_materials;  // (n_parts + 1) x 1 RGBA32F: k_d, a = 1 for metal
 uniform sampler2D u_surfinfo;   // (n_surf + 1) x 1 RGBA32F: metal axis, lo, hi, white band
+#if SURF_COLOR
+uniform sampler2D u_surfcolors; // (n_surf + 1) x 1 RGBA32F: the surface's own k_d, a = 1 where it has one
+#endif
 
 uniform vec3 u_light;           // unit, toward the light, view space
 uniform vec4 u_gooch;           // b, y, alpha, beta
@@ -32,6 +40,10 @@ uniform float u_bands[20];
 vec3 shade(ivec2 p, uint part, vec3 n) {
     vec4 mat = texelFetch(u_materials, ivec2(int(part), 0), 0);
     vec3 kd = mat.rgb;
+#if SURF_COLOR
+    vec4 own = texelFetch(u_surfcolors, ivec2(int(imageLoad(u_surface, p).r), 0), 0);
+    if (own.a > 0.5) kd = own.rgb;
+#endif
 #if MODE == 4
     return kd;
 #else

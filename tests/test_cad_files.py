@@ -188,6 +188,72 @@ if __name__ == "__main__":
             print(f"file={n} ERROR {type(e).__name__}: {e}", flush=True)
 
 
+def _box_with_red_top(path):
+    """A 2 x 1 x 1 box written through OpenCascade's XCAF with the solid grey and its top face red
+    (a styled item of its own, as CAD systems write face colours)."""
+    from OCP.BRepAdaptor import BRepAdaptor_Surface
+    from OCP.BRepPrimAPI import BRepPrimAPI_MakeBox
+    from OCP.gp import gp_Pnt
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.STEPCAFControl import STEPCAFControl_Writer
+    from OCP.STEPControl import STEPControl_StepModelType
+    from OCP.TCollection import TCollection_ExtendedString
+    from OCP.TDocStd import TDocStd_Document
+    from OCP.TopAbs import TopAbs_FACE
+    from OCP.TopExp import TopExp_Explorer
+    from OCP.TopoDS import TopoDS
+    from OCP.XCAFApp import XCAFApp_Application
+    from OCP.XCAFDoc import XCAFDoc_ColorType, XCAFDoc_DocumentTool
+
+    srgb, surf = Quantity_TypeOfColor.Quantity_TOC_sRGB, XCAFDoc_ColorType.XCAFDoc_ColorSurf
+    box = BRepPrimAPI_MakeBox(gp_Pnt(0, 0, 0), 2.0, 1.0, 1.0).Shape()
+    doc = TDocStd_Document(TCollection_ExtendedString("MDTV-XCAF"))
+    XCAFApp_Application.GetApplication_s().InitDocument(doc)
+    st, ct = XCAFDoc_DocumentTool.ShapeTool_s(doc.Main()), XCAFDoc_DocumentTool.ColorTool_s(doc.Main())
+    label = st.AddShape(box, False)
+    ct.SetColor(label, Quantity_Color(0.8, 0.8, 0.8, srgb), surf)
+    ex = TopExp_Explorer(box, TopAbs_FACE)
+    while ex.More():
+        face = TopoDS.Face(ex.Current())
+        plane = BRepAdaptor_Surface(face).Plane()
+        if abs(plane.Axis().Direction().Z()) > 0.9 and plane.Location().Z() > 0.5:
+            ct.SetColor(st.AddSubShape(label, face), Quantity_Color(1.0, 0.0, 0.0, srgb), surf)
+        ex.Next()
+    w = STEPCAFControl_Writer()
+    w.SetColorMode(True)
+    w.Transfer(doc, STEPControl_StepModelType.STEPControl_AsIs)
+    w.Write(str(path))
+
+
+def test_step_face_colours_shade_their_faces(tmp_path, gl_ctx):
+    """A face's own styled colour inside one solid: its surface keeps it over the part's, and the
+    drawing shows it on that face alone (no shading: the colour itself)."""
+    _occ()
+    from dataclasses import replace
+
+    from gbuffer_npr.render import Renderer
+
+    path = tmp_path / "red_top.step"
+    _box_with_red_top(path)
+    sc = _load(str(path))
+    assert len(sc.parts) == 1 and sc.parts[0].material.color == pytest.approx((0.8, 0.8, 0.8), abs=1e-6)
+    own = [s.color for s in sc.surfaces]
+    assert len(own) == 6 and sum(c is not None for c in own) == 1
+    red = own.index(next(c for c in own if c is not None))
+    assert own[red] == pytest.approx((1.0, 0.0, 0.0), abs=1e-6)
+    assert sc.surfaces[red].control_points[..., 2] == pytest.approx(1.0)  # the top face
+    cam = npr.Camera(eye=(4.0, -3.0, 3.0), target=(1.0, 0.5, 0.5), up=(0.0, 0.0, 1.0))
+    with Renderer(gl_ctx) as r:
+        img = r.render(sc, cam, (160, 160), replace(sc.style, shading="none", lines=()))
+        gb = r.read_gbuffer()
+    top, rest = gb.surface == red + 1, (gb.surface > 0) & (gb.surface != red + 1)
+    assert top.sum() > 1000 and rest.sum() > 1000
+    assert np.array_equal(np.unique(img[top].reshape(-1, 3), axis=0), [[255, 0, 0]])
+    assert np.all(np.abs(img[rest].astype(int) - 204) <= 1)
+    # a file without face colours draws no surface target for them
+    assert not _load(_path("occt_as1-oc-214-mat.stp")).has_surface_colors
+
+
 def test_step_assembly_parts_names_colours(gl_ctx):
     """as1 (CAx-IF): every solid of every instance its own part, named by its instance path, with
     the colour of its styled items (COLOUR_RGB as written: rod 1, 0.5, 0); together the same

@@ -422,9 +422,11 @@ def _warn(path, bad, notes):
 MAX_TESSELLATED_TRIANGLES = 20000
 
 
-def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, first: int) -> list:
+def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, first: int,
+                   colours: list | None = None) -> list:
     """The faces of a shape as NurbsSurfaces (see shape_to_scene); problems appended to `bad`
-    (one per face, naming it) and `notes`; `first` numbers the faces in messages."""
+    (one per face, naming it) and `notes`; `first` numbers the faces in messages; `colours`, in
+    `faces(shape)` order, become the surfaces' own colours (`NurbsSurface.color`)."""
     from OCP.BRep import BRep_Builder, BRep_Tool
     from OCP.BRepBuilderAPI import BRepBuilderAPI_NurbsConvert
     from OCP.TopAbs import TopAbs_REVERSED
@@ -432,6 +434,8 @@ def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, firs
 
     all_faces = faces(shape)
     geometric = [f for f in all_faces if BRep_Tool.Surface_s(f) is not None]
+    # each geometric face's own colour, in the order converted below
+    own = [c for f, c in zip(all_faces, colours) if BRep_Tool.Surface_s(f) is not None] if colours else None
     tessellated = [(k, f) for k, f in enumerate(all_faces) if BRep_Tool.Surface_s(f) is None]
     surfaces = []
     if tessellated:
@@ -488,9 +492,9 @@ def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, firs
         except Exception as e:  # noqa: BLE001 - OCC raises its own Standard_Failure types
             bad.append(f"{where}: {type(e).__name__} {e}")
             continue
-        pending.append((where, face, s, (p, q, ku, kv, P, W), uvmap))
-    for (where, face, s, (p, q, ku, kv, P, W), _), res in zip(
-            pending, faces_loops([(face, s.domain, uvmap) for _, face, s, _, uvmap in pending])):
+        pending.append((where, face, s, (p, q, ku, kv, P, W), uvmap, own[k] if own else None))
+    for (where, face, s, (p, q, ku, kv, P, W), _, colour), res in zip(
+            pending, faces_loops([(face, s.domain, uvmap) for _, face, s, _, uvmap, _ in pending])):
         if isinstance(res, Exception):
             bad.append(f"{where}: {type(res).__name__} {res}")
             continue
@@ -500,6 +504,7 @@ def shape_surfaces(shape, path: str, convert: bool, bad: list, notes: list, firs
             if loops:
                 loops = [orient(lp[:, ::-1].copy(), ccw=(i == 0)) for i, lp in enumerate(loops)]
         s.trim_loops = loops
+        s.color = colour
         surfaces.append(s)
     return surfaces
 
@@ -742,10 +747,11 @@ def load_step(path: str) -> Scene:
 
 def read_parts(path: str) -> list:
     """The parts of a STEP file through OpenCascade's XCAF document (STEPCAFControl_Reader):
-    [(name, located shape, colour (r, g, b) or None)], one per solid of every instance in the
-    assembly tree (locations composed from the root down), named by the instance path.  A
-    colour is the first found of the instance's, its product's, or the one most of its faces'
-    styled items give (a part has one material).  Empty when the file has no assembly structure to read
+    [(name, located shape, colour (r, g, b) or None, face colours or None)], one per solid of
+    every instance in the assembly tree (locations composed from the root down), named by the
+    instance path.  A colour is the first found of the instance's, its product's, or the one most
+    of its faces' styled items give (the part's material); the face colours are each face's own
+    (`_face_colours`), which its surface keeps over the part's.  Empty when the file has no assembly structure to read
     (the caller falls back to `read_shape`)."""
     from OCP.IFSelect import IFSelect_RetDone
     from OCP.STEPCAFControl import STEPCAFControl_Reader
@@ -819,6 +825,19 @@ def _faces_colour(ct, shape) -> tuple | None:
     return seen.most_common(1)[0][0] if seen else None
 
 
+def _face_colours(ct, shape) -> list | None:
+    """Each face's own colour through styled items, in `faces(shape)` order (None for a face with
+    none); None when no face has one."""
+    from OCP.Quantity import Quantity_Color, Quantity_TypeOfColor
+    from OCP.XCAFDoc import XCAFDoc_ColorType
+
+    out, c = [], Quantity_Color()
+    for f in faces(shape):
+        got = ct.GetColor(f, XCAFDoc_ColorType.XCAFDoc_ColorSurf, c) or ct.GetColor(f, XCAFDoc_ColorType.XCAFDoc_ColorGen, c)
+        out.append(_srgb(c, Quantity_TypeOfColor) if got else None)
+    return out if any(x is not None for x in out) else None
+
+
 def _walk(st, ct, label, loc, names, colour, out, depth):
     from OCP.TDF import TDF_Label
     from OCP.TopAbs import TopAbs_SOLID
@@ -852,10 +871,11 @@ def _walk(st, ct, label, loc, names, colour, out, depth):
         solids.append(ex.Current())
         ex.Next()
     if len(solids) <= 1:
-        out.append((name, shape, colour or _faces_colour(ct, st.GetShape_s(label))))
+        plain = st.GetShape_s(label)
+        out.append((name, shape, colour or _faces_colour(ct, plain), _face_colours(ct, plain)))
         return
     for k, sol in enumerate(solids):
-        out.append((f"{name} solid {k + 1}", sol, colour or _faces_colour(ct, sol)))
+        out.append((f"{name} solid {k + 1}", sol, colour or _faces_colour(ct, sol), _face_colours(ct, sol)))
 
 
 def _moved(surfaces: list, trsf) -> list:
@@ -867,6 +887,7 @@ def _moved(surfaces: list, trsf) -> list:
         m = NurbsSurface(s.degree_u, s.degree_v, s.knots_u, s.knots_v, s.control_points @ R.T + t, s.weights,
                          where=s.where)
         m.trim_loops = list(s.trim_loops) if s.trim_loops else s.trim_loops
+        m.color = s.color
         out.append(m)
     return out
 
@@ -878,7 +899,10 @@ def parts_to_scene(parts: list, path: str) -> Scene:
 
     bad, notes, out, n = [], [], [], 0
     converted = []  # (unlocated shape, its surfaces)
-    for name, shape, colour in parts:
+    for name, shape, colour, face_colours in parts:
+        if face_colours is not None:  # a face of its part's colour needs none of its own
+            face_colours = [None if c == colour else c for c in face_colours]
+            face_colours = face_colours if any(c is not None for c in face_colours) else None
         trsf = shape.Location().Transformation()
         base = shape.Located(TopLoc_Location())
         mirror = trsf.IsNegative()
@@ -886,11 +910,11 @@ def parts_to_scene(parts: list, path: str) -> Scene:
         if hit is not None:
             surfaces = _moved(hit, trsf)
         elif not mirror:
-            hit = shape_surfaces(base, path, True, bad, notes, n)
+            hit = shape_surfaces(base, path, True, bad, notes, n, colours=face_colours)
             converted.append((base, hit))
             surfaces = _moved(hit, trsf)
         else:  # a mirroring location turns the faces over: convert the located shape itself
-            surfaces = shape_surfaces(shape, path, True, bad, notes, n)
+            surfaces = shape_surfaces(shape, path, True, bad, notes, n, colours=face_colours)
         n += len(faces(shape))
         if surfaces:
             for s in surfaces:

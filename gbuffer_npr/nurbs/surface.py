@@ -155,6 +155,9 @@ class NurbsSurface(PoleSafeNormals):
         #: the trimmed domain: closed (n, 2) float64 uv polylines, outer loops counter-clockwise
         #: and holes clockwise (gbuffer_npr.trim); None: the whole domain
         self.trim_loops: list | None = None
+        #: the face's own colour (r, g, b) in [0, 1] where the file gives one (a STEP styled item),
+        #: over its part's material colour; None: the part's
+        self.color: tuple | None = None
         self._init_caches()
 
     def _init_caches(self) -> None:
@@ -341,6 +344,7 @@ class NurbsSurface(PoleSafeNormals):
         s.weights = Q[..., 3].copy()
         s.control_points = Q[..., :3] / Q[..., 3:4]
         s.trim_loops = None
+        s.color = getattr(self, "color", None)
         s._init_caches()
         return s
 
