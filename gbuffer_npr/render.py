@@ -27,6 +27,8 @@ CROSS_UNITS = (6, 7)  # image units of the crossings (horizontal, vertical pairs
 DIST_UNITS = (0, 1, 4)  # image units of the strokes' distance images (stroke_dist.glsl)
 OUT_UNIT = 6  # image unit of the shaded image the strokes draw into (strokes.comp)
 PASS_BITS = 20  # crossings keep 12 of 32 bits for t, kinds and the placed flag, the pass number the rest
+#: an empty list behind an indirect dispatch (cross_list.glsl, stroke_cells.glsl): (0, 1, 1) groups, count 0
+EMPTY_DISPATCH = np.array([0, 1, 1, 0], np.uint32).tobytes()
 BLEND_LINES = (moderngl.ONE, moderngl.ONE_MINUS_SRC_ALPHA)  # lines.frag's premultiplied output
 
 
@@ -349,8 +351,8 @@ class Renderer:
         nt = int(bufs.n_triangles)
         nb = self._upload_boundary(nt)
         key = (self._pieces, self._pieces_entry, bufs, self.size)
-        if self._contour_key is not None and all(a is b for a, b in zip(key[:3], self._contour_key[:3])) \
-                and key[3] == self._contour_key[3]:
+        last = self._contour_key  # the objects compared by identity (MeshEntry compares fields), the size by value
+        if last is not None and all(a is b for a, b in zip(last[:3], key[:3])) and last[3] == key[3]:
             self._pieces_ready = (self.entry, cam, self.size, nb)  # this view's pieces are in the buffer
             return
         self._contour_key = None
@@ -541,7 +543,7 @@ class Renderer:
 
     def _reset_cross_list(self) -> None:
         """An empty crossing list (cross_list.glsl): dispatch (0, 1, 1), no entries."""
-        self._cross_list.write(np.array([0, 1, 1, 0], np.uint32).tobytes())
+        self._cross_list.write(EMPTY_DISPATCH)
         self._cross_list.bind_to_storage_buffer(1)
 
     def _draw_strokes(self, style: Style, widths, white, radius: int) -> None:
@@ -564,7 +566,7 @@ class Renderer:
             comp.run_indirect(self._tile_list, offset=4)  # one work group per listed tile
             ctx.memory_barrier()
             self._cross_listed = self._pass_no
-        self._cell_list.write(np.array([0, 1, 1, 0], np.uint32).tobytes())  # empty
+        self._cell_list.write(EMPTY_DISPATCH)
         self._tile_list.bind_to_storage_buffer(0)
         self._cross_list.bind_to_storage_buffer(1)
         self._cell_list.bind_to_storage_buffer(2)
@@ -600,11 +602,8 @@ class Renderer:
             mats[i + 1, :3] = p.material.color
             mats[i + 1, 3] = 1.0 if p.material.type == "metal" else 0.0
         metal = bool(mats[:, 3].any())
-        n_surf = len(scene.surfaces)
-        own = np.zeros((n_surf + 1, 4), np.float32)
-        for i, srf in enumerate(scene.surfaces):  # one row per surface, as the material rows per part
-            if getattr(srf, "color", None) is not None:
-                own[i + 1] = (*srf.color, 1.0)
+        own = scene.surface_colors()
+        n_surf = len(own) - 1
         key = (id(scene), mats.tobytes(), own.tobytes())
         if not metal and self._tables is not None and self._tables_key == key:
             return  # view-independent without metal: the uploaded tables stand

@@ -159,6 +159,7 @@ class Scene:
     # derived on first use, never copied by dataclasses.replace (a changed scene computes its own)
     _control_points_cache: tuple | None = field(default=None, init=False, repr=False, compare=False)
     _default_camera: tuple | None = field(default=None, init=False, repr=False, compare=False)
+    _surface_colors_cache: tuple | None = field(default=None, init=False, repr=False, compare=False)
 
     @property
     def surfaces(self) -> list:
@@ -178,7 +179,21 @@ class Scene:
     def has_surface_colors(self) -> bool:
         """Whether any surface has its own colour (`NurbsSurface.color`: the shading then reads
         the surface target)."""
-        return any(getattr(s, "color", None) is not None for s in self.surfaces)
+        return bool(self.surface_colors()[:, 3].any())
+
+    def surface_colors(self) -> np.ndarray:
+        """(n_surfaces + 1, 4) float32, row = surface number: each surface's own colour with
+        alpha 1, zeros where it has none (row 0, the background, too); cached per surface count,
+        as `control_points`."""
+        surfaces = self.surfaces
+        cached = self._surface_colors_cache
+        if cached is None or cached[0] != len(surfaces):
+            table = np.zeros((len(surfaces) + 1, 4), np.float32)
+            for i, s in enumerate(surfaces):  # once per scene
+                if getattr(s, "color", None) is not None:
+                    table[i + 1] = (*s.color, 1.0)
+            cached = self._surface_colors_cache = (len(surfaces), table)
+        return cached[1]
 
     def control_points(self) -> np.ndarray:
         """Every surface's control points, (N, 3) world, cached per surface count.  Their convex

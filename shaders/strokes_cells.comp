@@ -20,12 +20,7 @@ layout(local_size_x = 64) in;
 #include "cross_list.glsl"
 #include "stroke_cells.glsl"
 uniform ivec2 u_size;
-layout(r32ui, binding = 6) uniform readonly uimage2D u_cross_h;  // t8 | kinds << 8 | placed << 11 | pass << 12
-layout(r32ui, binding = 7) uniform readonly uimage2D u_cross_v;
-uniform uint u_pass;            // the edge pass whose crossings count (older ones are stale)
-
-uint kinds_of(uint e) { return (e >> 12) == u_pass ? ((e >> 8) & 7u) : 0u; }
-float t_of(uint e) { return float(e & 255u) * (1.0 / 255.0); }
+#include "crossings.glsl"
 
 vec2 closest(vec2 p, vec2 a, vec2 b) {
     vec2 ab = b - a;
