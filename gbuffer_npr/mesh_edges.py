@@ -5,8 +5,8 @@ covers, not where between the last covered centre and the first uncovered one th
 and at a silhouette that curls within a pixel (a lid's rolled rim) its extrapolation of n . v
 has too few samples.  The mesh knows both lines:
 
-- the open boundary, the triangle edges that belong to one triangle (`boundary_segments`), each
-  divided in parameter space and evaluated on its surface, so the pieces follow the boundary
+- the open boundary, the triangle edges that belong to one triangle, and the sharp seams, the
+  edges two surfaces share at an angle (`boundary_segments`), each divided in parameter space and evaluated on its surface, so the pieces follow the boundary
   curve rather than the tessellation's chord;
 - the smooth contour (Hertzmann and Zorin 2000), the zero set of g = n . (eye - p) with the
   exact vertex normals interpolated over each triangle (`contour_segments`): on every triangle
@@ -28,11 +28,15 @@ from __future__ import annotations
 import numpy as np
 
 SUBDIVIDE = 4  # pieces per boundary edge: a chord within tol_px / 16 of the curve
+SHARP_COS = 0.985  # seams between surfaces whose normals turn by more than arccos of this (10 deg) are lines
 
 
-def boundary_edges(mesh) -> np.ndarray:
-    """Vertex index pairs (n, 2) of the triangle edges that belong to exactly one triangle (matched
-    by rounded position), zero-length edges (collapsed poles) left out."""
+def boundary_edges(mesh, sharp_cos: float = SHARP_COS) -> np.ndarray:
+    """Vertex index pairs (n, 2) of the mesh's open boundary and sharp seams: the triangle edges
+    that belong to exactly one triangle (matched by rounded position), and those shared by two
+    triangles of different surfaces whose vertex normals at the edge's ends turn by more than
+    arccos(sharp_cos) (a B-rep edge between faces that `seams.close_seams` joined; once each);
+    zero-length edges (collapsed poles) left out."""
     tri = np.asarray(mesh.triangles, np.int64)
     if len(tri) == 0:
         return np.zeros((0, 2), np.int64)
@@ -46,8 +50,26 @@ def boundary_edges(mesh) -> np.ndarray:
     keep = a != b
     e, a, b = e[keep], a[keep], b[keep]
     key = np.minimum(a, b) * (int(pid.max()) + 1) + np.maximum(a, b)
-    _, inv, cnt = np.unique(key, return_inverse=True, return_counts=True)
-    return e[cnt[inv] == 1]
+    order = np.argsort(key, kind="stable")
+    ks = key[order]
+    start = np.r_[True, ks[1:] != ks[:-1]]
+    grp = np.cumsum(start) - 1
+    cnt = np.bincount(grp)
+    first = order[start]
+    out = [first[cnt == 1]]
+    two = np.nonzero(cnt == 2)[0]
+    if len(two):
+        i, j = first[two], order[np.nonzero(start)[0][two] + 1]
+        sf = np.asarray(mesh.surface)
+        N = np.asarray(mesh.normals, np.float64)
+        # the other triangle's vertex at each end of the edge: the one at the same position
+        ei, ej = e[i], e[j]
+        same = pid[ej[:, 0]] == pid[ei[:, 0]]
+        j0 = np.where(same, ej[:, 0], ej[:, 1])
+        j1 = np.where(same, ej[:, 1], ej[:, 0])
+        turn = np.minimum(np.einsum("ij,ij->i", N[ei[:, 0]], N[j0]), np.einsum("ij,ij->i", N[ei[:, 1]], N[j1]))
+        out.append(i[(sf[ei[:, 0]] != sf[ej[:, 0]]) & (turn < sharp_cos)])
+    return e[np.sort(np.concatenate(out))]
 
 
 def boundary_segments(mesh, surfaces, subdivide: int = SUBDIVIDE) -> tuple[np.ndarray, np.ndarray]:

@@ -10,7 +10,9 @@ included), so cells are sized by the curvature where they lie, not by the span's
 each term taken at different places; tests measure the real error against dense sampling.  The
 tolerance is in world units, or in pixels given a camera and an image size (converted at the
 span's nearest depth).  Surfaces that share a boundary get the same segments along it and the
-same boundary vertices (welded), so their triangles meet without cracks.
+same boundary vertices (welded), so their triangles meet without cracks; trimmed faces, each
+triangulated on its own grid, are joined to their neighbours afterwards (`seams.close_seams`:
+rim vertices snapped, T-junctions split).
 """
 from __future__ import annotations
 
@@ -556,6 +558,10 @@ def tessellate(scene: Scene, camera: Camera | None = None, size=(1024, 1024), to
     mesh = Mesh(np.concatenate(pos), np.concatenate(nrm), np.concatenate(uvs), np.concatenate(parts),
                 np.concatenate(surf), np.concatenate(tris).astype(np.uint32), grids)
     _weld(mesh, sharing)
+    if trimmed:  # trimmed faces meet their neighbours with vertices of their own: cracks closed
+        from .seams import close_seams
+
+        close_seams(mesh, tol_fn)
     return mesh
 
 

@@ -945,6 +945,28 @@ def classify_boundaries(scene, rel_tol: float = 1e-4):
         `other` is the index of the neighbouring surface (-1 where unshared).  The angle is
         arccos |n_a . n_b| (face orientation in files is not reliable), so 0 at a tangent join.
     """
+    # view-independent: cached on the scene, keyed by its surfaces' trim loops (objects)
+    key = (rel_tol, tuple(id(s) for s in scene.surfaces), tuple(id(s.trim_loops) for s in scene.surfaces))
+    cached = getattr(scene, "_classify_cache", None)
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    out = _classify_boundaries(scene, rel_tol)
+    scene._classify_cache = (key, out)
+    return out
+
+
+def trim_neighbours(scene, rel_tol: float = 1e-4) -> list:
+    """0-based pairs (a, b), a < b, of trimmed surfaces that share a stretch of trim boundary
+    (`classify_boundaries`)."""
+    pairs = set()
+    for i, _, shared, _, other in classify_boundaries(scene, rel_tol):
+        for o in np.unique(other[shared & (other >= 0)]):
+            if int(o) != i:
+                pairs.add((min(i, int(o)), max(i, int(o))))
+    return sorted(pairs)
+
+
+def _classify_boundaries(scene, rel_tol: float):
     surfaces = scene.surfaces
     lo, hi = scene.bounds()
     step = float(np.linalg.norm(hi - lo)) / SAMPLES_PER_DIAGONAL

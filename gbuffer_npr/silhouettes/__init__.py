@@ -220,7 +220,12 @@ def _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh=None):
     for kind, d in raw:
         if kind == "silhouette" and len(d["xyz"]):
             d["uv"], d["xyz"] = silhouette_project(sn, cam, np.asarray(d["surface"], np.int64), d["uv"])
-    caster = RayCaster(scene, cam, size, sn, mesh=mesh, tess_px=tess_px, neighbours=neighbour_pairs(model.boundaries))
+    neighbours = neighbour_pairs(model.boundaries)
+    if any(s.trim_loops is not None for s in scene.surfaces):  # faces meeting along their trims too
+        from ..trim import trim_neighbours
+
+        neighbours += trim_neighbours(scene)
+    caster = RayCaster(scene, cam, size, sn, mesh=mesh, tess_px=tess_px, neighbours=neighbours)
     curves = []
     for kind, d in exact_visibility(raw, caster):
         sf = np.asarray(d["surface"], np.int64)
