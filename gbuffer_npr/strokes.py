@@ -479,10 +479,11 @@ def stroke_figures(darkness: np.ndarray, polylines, width: float, *, gap: float 
     N = np.stack([-T[:, 1], T[:, 0]], -1)
     # crowded: another line's sample within reach + width of the sample, off to the side
     pr = tree.query_pairs(reach + 0.5 * width + 0.5, output_type="ndarray")
-    own, other = np.concatenate([pr[:, 0], pr[:, 1]]), np.concatenate([pr[:, 1], pr[:, 0]])
-    lateral = np.abs(((P[other] - P[own]) * N[own]).sum(-1))
+    i, j = pr[:, 0], pr[:, 1]
+    d = P[j] - P[i]  # each pair once: its offset seen across either sample's line
     crowded = np.zeros(len(P), bool)
-    crowded[own[lateral > 0.75]] = True
+    crowded[i[np.abs(d[:, 0] * N[i, 0] + d[:, 1] * N[i, 1]) > 0.75]] = True
+    crowded[j[np.abs(d[:, 0] * N[j, 0] + d[:, 1] * N[j, 1]) > 0.75]] = True
     if others:
         Q = sample_lines(others, gap)[0]
         if len(Q):

@@ -935,6 +935,50 @@ def _surface_loops(s):
                             np.stack([np.full_like(f, u0), v1 - (v1 - v0) * f], -1), [[u0, v0]]])]
 
 
+SUB = 8  # pieces per loop segment measuring its length along the surface
+
+
+def _sample_loops(surfaces, loops, step: float):
+    """Loops (surface, uv polyline) resampled in uv so that their 3D samples are at most `step`
+    apart along the surface (each segment's length measured over SUB pieces, so an edge whose
+    ends meet, a full circle, is sampled too), all surfaces at once: the loops [(surface, uv)],
+    and the points and unit normals of all their samples."""
+    from .nurbs.batch import SurfacePack
+
+    pack = SurfacePack(surfaces)
+    dom = np.array([[*sf.domain[0], *sf.domain[1]] for sf in surfaces], np.float64).reshape(-1, 4)
+
+    def clamp(f, uv):
+        return np.stack([np.clip(uv[:, 0], dom[f, 0], dom[f, 1]), np.clip(uv[:, 1], dom[f, 2], dom[f, 3])], -1)
+
+    lens = np.array([len(lp) for _, lp in loops], np.int64)
+    UV = np.concatenate([lp for _, lp in loops])
+    lf = np.repeat(np.array([i for i, _ in loops], np.int64), lens)
+    last = np.cumsum(lens) - 1
+    seg = np.setdiff1d(np.arange(len(UV)), last)  # segment a -> a + 1 within each loop
+    f = np.arange(SUB + 1) / SUB
+    sub = UV[seg, None, :] + f[None, :, None] * (UV[seg + 1] - UV[seg])[:, None, :]
+    sf = np.repeat(lf[seg], SUB + 1)
+    X = pack.evaluate(sf, *clamp(sf, sub.reshape(-1, 2)).T).reshape(len(seg), SUB + 1, 3)
+    L = np.linalg.norm(np.diff(X, axis=1), axis=2).sum(1)
+    k = np.maximum(1, np.ceil(L / step).astype(np.int64))  # straight edges keep their 2 points
+    rep = np.repeat(np.arange(len(seg)), k)
+    t = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
+    pts = UV[seg][rep] + (UV[seg + 1] - UV[seg])[rep] * t[:, None]
+    # each loop: its segments' samples, then its last point
+    owner = np.repeat(np.arange(len(loops)), lens - 1)[rep]
+    key = np.r_[owner * 2, np.arange(len(loops)) * 2 + 1]
+    allp = np.concatenate([pts, UV[last]])
+    order = np.argsort(key, kind="stable")
+    allp = allp[order]
+    cnt = np.bincount(np.r_[owner, np.arange(len(loops))], minlength=len(loops))
+    fl = np.repeat(np.array([i for i, _ in loops], np.int64), cnt)
+    Pt, Nt = pack.points_normals(fl, *clamp(fl, allp).T)
+    cut = np.cumsum(cnt)[:-1]
+    recs = [(i, lp) for (i, _), lp in zip(loops, np.split(allp, cut))]
+    return recs, Pt, Nt
+
+
 def classify_boundaries(scene, rel_tol: float = 1e-4):
     """Sample every trim loop and classify each point: shared with another surface or not, and the
     angle between the two surfaces' normals there.
@@ -970,22 +1014,10 @@ def _classify_boundaries(scene, rel_tol: float):
     surfaces = scene.surfaces
     lo, hi = scene.bounds()
     step = float(np.linalg.norm(hi - lo)) / SAMPLES_PER_DIAGONAL
-    recs = []
-    for i, s in enumerate(surfaces):
-        for lp in _surface_loops(s):
-            # resample in uv so 3D samples are at most `step` apart (straight edges have 2 points)
-            uv = clamp_uv(s, lp)
-            L = np.linalg.norm(np.diff(s.evaluate(uv[:, 0], uv[:, 1]), axis=0), axis=1)
-            k = np.maximum(1, np.ceil(L / step).astype(np.int64))
-            rep = np.repeat(np.arange(len(L)), k)
-            f = (np.arange(k.sum()) - np.repeat(np.cumsum(k) - k, k)) / np.repeat(k, k)
-            lp = np.vstack([lp[:-1][rep] + (lp[1:][rep] - lp[:-1][rep]) * f[:, None], lp[-1:]])
-            uv = clamp_uv(s, lp)
-            recs.append((i, lp, s.evaluate(uv[:, 0], uv[:, 1]), s.normals(uv[:, 0], uv[:, 1])))
-    if not recs:
+    loops = [(i, lp) for i, sf in enumerate(surfaces) for lp in _surface_loops(sf)]
+    if not loops:
         return []
-    P = np.concatenate([r[2] for r in recs])
-    N = np.concatenate([r[3] for r in recs])
+    recs, P, N = _sample_loops(surfaces, loops, step)
     sid = np.concatenate([np.full(len(r[1]), r[0]) for r in recs])
     # polyline neighbours (for point-to-segment distances)
     lens = np.array([len(r[1]) for r in recs])
@@ -993,35 +1025,60 @@ def _classify_boundaries(scene, rel_tol: float):
     local = np.arange(len(P)) - np.repeat(starts, lens)
     nxt = np.where(local + 1 < np.repeat(lens, lens), np.arange(len(P)) + 1, np.arange(len(P)))
     prv = np.where(local > 0, np.arange(len(P)) - 1, np.arange(len(P)))
+    # closed loops (last point = first) wrap round: the first point's previous is the one before last
+    ends = starts + lens - 1
+    closed = (lens > 2) & np.all(np.concatenate([r[1][:1] for r in recs]) == np.concatenate([r[1][-1:] for r in recs]), 1)
+    nxt[ends[closed]] = starts[closed] + 1
+    prv[starts[closed]] = ends[closed] - 1
     tol = rel_tol * float(np.linalg.norm(hi - lo))
     tree = cKDTree(P)
-    k = min(16, len(P))
-    d, j = tree.query(P, k=k)
-    j = np.atleast_2d(j)
     # a point of another surface, or of the same surface far away in its parameters (the two
-    # sides of a closed surface's seam)
+    # sides of a closed surface's seam): the nearest among the k nearest, k growing for the points
+    # whose own loop is sampled densely enough to fill them
     UV = np.concatenate([r[1] for r in recs])
     span = np.array([[np.ptp(surfaces[r[0]].domain[0]), np.ptp(surfaces[r[0]].domain[1])] for r in recs])
     span = np.repeat(span, [len(r[1]) for r in recs], axis=0)
-    jc = np.minimum(j, len(P) - 1)
-    far_uv = np.any(np.abs(UV[jc] - UV[:, None, :]) > 0.25 * span[:, None, :], axis=2)
-    other = (sid[jc] != sid[:, None]) | far_uv
-    first = np.argmax(other, axis=1)
-    has = other[np.arange(len(P)), first]
-    jj = j[np.arange(len(P)), first]
-    # distance to the two segments around the nearest foreign point
+    has = np.zeros(len(P), bool)
+    jj = np.arange(len(P))
+    todo = np.arange(len(P))
+    k = 16
+    while len(todo):
+        kk = min(k, len(P))
+        _, j = tree.query(P[todo], k=kk, distance_upper_bound=4.0 * step)
+        j = np.atleast_2d(j).reshape(len(todo), kk)
+        jc = np.minimum(j, len(P) - 1)
+        far_uv = np.any(np.abs(UV[jc] - UV[todo, None, :]) > 0.25 * span[todo, None, :], axis=2)
+        other = ((sid[jc] != sid[todo, None]) | far_uv) & (j < len(P))
+        first = np.argmax(other, axis=1)
+        found = other[np.arange(len(todo)), first]
+        has[todo[found]] = True
+        jj[todo[found]] = j[np.arange(len(todo)), first][found]
+        # no foreign point among them, all of them within reach: look further
+        full = j[:, -1] < len(P)
+        todo = todo[~found & full]
+        if kk == len(P):
+            break
+        k *= 8
+    # distance to the two segments around the nearest foreign point, allowing for the
+    # segments' own sagitta (a chord of length L turning by theta at its ends bulges L theta / 8),
+    # the foreign polyline's and the point's own loop's (a point inside a chord lies off the curve)
+    d1, d0 = P[nxt] - P, P - P[prv]
+    n0, n1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
+    cth = np.einsum("ij,ij->i", d0, d1) / np.maximum(n0 * n1, 1e-300)
+    bend = np.maximum(n0, n1) * np.arccos(np.clip(np.where((n0 > 0) & (n1 > 0), cth, 1.0), -1.0, 1.0)) / 8.0
+    sag = bend[jj] + np.maximum(bend, np.maximum(bend[prv], bend[nxt]))
     best = np.full(len(P), np.inf)
     for nb in (nxt, prv):
         a, b = P[jj], P[nb[jj]]
         ab = b - a
         t = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
         best = np.minimum(best, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
-    shared = has & (best <= tol)
+    shared = has & (best <= tol + np.minimum(sag, 4.0 * tol))
     cosang = np.abs(np.einsum("ij,ij->i", N, N[jj]))
     angle = np.degrees(np.arccos(np.clip(cosang, 0, 1)))
     angle[~shared] = 180.0
     out, o = [], 0
-    for (i, lp, _, _) in recs:
+    for (i, lp) in recs:
         n = len(lp)
         out.append((i, lp, shared[o:o + n], angle[o:o + n], np.where(shared[o:o + n], sid[jj[o:o + n]], -1)))
         o += n

@@ -217,9 +217,13 @@ def _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh=None):
     """Curves with exact visibility: silhouette points put onto E . n = 0 to rounding, every point
     cast against the surfaces, visibility changes bisected (hlr.exact_visibility)."""
     sn = model.srfnode
-    for kind, d in raw:
-        if kind == "silhouette" and len(d["xyz"]):
-            d["uv"], d["xyz"] = silhouette_project(sn, cam, np.asarray(d["surface"], np.int64), d["uv"])
+    sil = [d for kind, d in raw if kind == "silhouette" and len(d["xyz"])]
+    if sil:  # every silhouette point at once
+        uv, xyz = silhouette_project(sn, cam, np.concatenate([np.asarray(d["surface"], np.int64) for d in sil]),
+                                     np.concatenate([d["uv"] for d in sil]))
+        cut = np.cumsum([len(d["xyz"]) for d in sil])[:-1]
+        for d, u, x in zip(sil, np.split(uv, cut), np.split(xyz, cut)):
+            d["uv"], d["xyz"] = u, x
     neighbours = neighbour_pairs(model.boundaries)
     if any(s.trim_loops is not None for s in scene.surfaces):  # faces meeting along their trims too
         from ..trim import trim_neighbours
