@@ -125,3 +125,34 @@ def test_no_surface_shows_through_a_crack(path, gl_ctx):
     assert gb.foreground.sum() > 0.05 * gb.id.size
     specks = see_through_islands(scene, gb)
     assert len(specks) <= 3, specks
+
+
+def _unshared(scene) -> float:
+    from gbuffer_npr.trim import classify_boundaries
+
+    return float(np.mean(~np.concatenate([c[2] for c in classify_boundaries(scene)])))
+
+
+@pytest.mark.parametrize("path", SOLIDS[:2] + [os.path.join(DATA, "occt_linkrods.step")], ids=os.path.basename)
+def test_closed_solids_share_their_trim_boundaries(path):
+    """Every face of a closed solid meets a neighbour along all of its trims: at most 0.5% of the
+    loop samples found unshared (a boundary line drawn where the faces join).  Edges running
+    from a face's seam round to it again (its full circles) once counted as two points."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        scene = load_scene(path)
+    assert _unshared(scene) <= 0.005
+
+
+def test_plate_full_circle_edges_are_shared(tmp_path):
+    """A machined plate (holes and bosses with filleted rims, written by OpenCascade): the fillets'
+    trims are whole circles from u = 0 to 2 pi.  Sampled by their ends, 85% of the top face's
+    loop samples were unshared; measured along the surface, under 2%."""
+    from benchmarks.cad_plate import write_plate
+
+    step = write_plate(str(tmp_path), n=2)[0]
+    scene = load_scene(step)
+    assert len(scene.surfaces) == 20
+    assert _unshared(scene) <= 0.02
