@@ -90,6 +90,25 @@ def write_plate(folder: str, n: int = 17) -> list:
     return [step, iges]
 
 
+def write_plate_brep(folder: str, n: int = 17) -> str:
+    """Write the plate as IGES in B-rep mode (186 manifold solid, 510 faces with 508 loops of
+    model-space edges, the way I-DEAS, Inventor and Solid Edge export solids) as
+    `plate<n>_brep.igs` in folder; returns its path."""
+    from OCP.IGESControl import IGESControl_Writer
+
+    from gbuffer_npr.loaders.step_occ import _quiet
+
+    os.makedirs(folder, exist_ok=True)
+    path = os.path.join(folder, f"plate{n}_brep.igs")
+    if not os.path.exists(path):
+        _quiet()
+        iw = IGESControl_Writer("MM", 1)
+        iw.AddShape(plate_shape(n)[0])
+        iw.ComputeModel()
+        iw.Write(path)
+    return path
+
+
 if __name__ == "__main__":
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=17, help="features per side (17: 1,017 faces)")

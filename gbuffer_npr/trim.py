@@ -774,7 +774,12 @@ def shift_to_join(surface, a_end: np.ndarray, uv: np.ndarray) -> np.ndarray:
         return uv
     f = np.array([0.0, 0.25, 0.5, 0.75, 1.0])
     step = a_end[None, :] + f[:, None] * (uv[0] - a_end)[None, :]
-    X = surface.evaluate(np.clip(step[:, 0], u0, u1), np.clip(step[:, 1], v0, v1))
+    # the step evaluated round the closed directions (clipped, a step of a whole period away
+    # from the domain would read as one point), clipped in the others
+    cu, cv = closed_directions(surface)
+    su = u0 + np.mod(step[:, 0] - u0, u1 - u0) if cu and u1 > u0 else np.clip(step[:, 0], u0, u1)
+    sv = v0 + np.mod(step[:, 1] - v0, v1 - v0) if cv and v1 > v0 else np.clip(step[:, 1], v0, v1)
+    X = surface.evaluate(su, sv)
     lo, hi = surface.bounds()
     if np.linalg.norm(X - X[:1], axis=1).max() <= 1e-6 * float(np.linalg.norm(hi - lo)):
         return uv

@@ -488,3 +488,33 @@ def test_offset_curve_130_trim(gl_ctx):
     shape = _occ_shape(path)
     assert abs(step_occ.trimmed_area(shape) / (math.pi * 15**2) - 1) < 1e-4
     _check(measure(path, gl_ctx, occ_shape=shape))
+
+
+def test_brep_plate_seam_edges(tmp_path, gl_ctx):
+    """A machined plate written by OpenCascade as an IGES 186 B-rep: loops of model-space edges
+    only, each hole's and boss's cylinder and fillet closed round its seam, the seam edge used
+    twice.  The second use must move by a period to join the circle before it (a step of one
+    period out of the domain, clipped, looked like a collapsed edge): with it unmoved the faces
+    drew up to 3.7x their area.  Scored against OpenCascade's reading of the file."""
+    from benchmarks.cad_plate import write_plate_brep
+
+    from OCP.BRepGProp import BRepGProp
+    from OCP.GProp import GProp_GProps
+
+    from gbuffer_npr.trim import trimmed_area
+
+    path = write_plate_brep(str(tmp_path), n=2)
+    r = measure(path, gl_ctx)
+    assert r["surfaces"] == 20
+    _check(r, area_tol=0.002)
+    # every face's trimmed domain (the point-in-trim test the lines and the ray caster use),
+    # by quadrature, against OpenCascade's area of that face
+    sc = _load(path)
+    theirs = []
+    for face in step_occ.faces(_occ_shape(path)):
+        p = GProp_GProps()
+        BRepGProp.SurfaceProperties_s(face, p)
+        theirs.append(p.Mass())
+    ours = np.array([trimmed_area(s, n=96) for s in sc.surfaces])
+    assert len(ours) == len(theirs)
+    assert np.max(np.abs(ours / np.array(theirs) - 1)) < 0.01
