@@ -8,7 +8,8 @@ Run:  OPENBLAS_NUM_THREADS=1 .venv/bin/python benchmarks/bench_cad.py [--repeats
 
 Files: the models of tests/data/models and the public CAD files of tests/data/cad (SOURCES.md
 there), the IGES ones through the native reader; with --plate N, also the machined plate of
-benchmarks/cad_plate.py (N = 17: 1,017 faces) as STEP and IGES, written by OpenCascade into a
+benchmarks/cad_plate.py (N = 17: 1,017 faces) as STEP, IGES (144 trimmed surfaces) and IGES
+B-rep (186), written by OpenCascade into a
 temporary folder.  Prints one table (medians of the repeats,
 seconds).  Baselines in the same run: the untrimmed tessellation of the same surfaces (the
 trim's cost as a ratio), and OpenCascade's reader and BRepMesh (BRepMesh_IncrementalMesh alone,
@@ -78,9 +79,10 @@ def main(argv=None):
         import tempfile
 
         sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-        from cad_plate import write_plate
+        from cad_plate import write_plate, write_plate_brep
 
-        a.files = list(a.files) + write_plate(os.path.join(tempfile.gettempdir(), "gbuffer_npr_cad_plate"), a.plate)
+        folder = os.path.join(tempfile.gettempdir(), "gbuffer_npr_cad_plate")
+        a.files = list(a.files) + write_plate(folder, a.plate) + [write_plate_brep(folder, a.plate)]
     W, H = (int(x) for x in a.size.lower().split("x"))
     size = (W, H)
     warnings.simplefilter("ignore")
