@@ -940,7 +940,7 @@ def _surface_loops(s):
                             np.stack([np.full_like(f, u0), v1 - (v1 - v0) * f], -1), [[u0, v0]]])]
 
 
-SUB = 8  # pieces per loop segment measuring its length along the surface
+SUB = 3  # pieces per loop segment measuring its length along the surface (a full circle: 83%)
 
 
 def _sample_loops(surfaces, loops, step: float):
