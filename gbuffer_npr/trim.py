@@ -940,7 +940,7 @@ def _surface_loops(s):
                             np.stack([np.full_like(f, u0), v1 - (v1 - v0) * f], -1), [[u0, v0]]])]
 
 
-SUB = 3  # pieces per loop segment measuring its length along the surface (a full circle: 83%)
+SUB = 8  # pieces per loop segment measuring its length along the surface
 
 
 def _sample_loops(surfaces, loops, step: float):
@@ -1044,7 +1044,7 @@ def _classify_boundaries(scene, rel_tol: float):
     span = np.array([[np.ptp(surfaces[r[0]].domain[0]), np.ptp(surfaces[r[0]].domain[1])] for r in recs])
     span = np.repeat(span, [len(r[1]) for r in recs], axis=0)
     has = np.zeros(len(P), bool)
-    jj = np.arange(len(P))
+    jj3 = np.full((len(P), 3), -1, np.int64)
     todo = np.arange(len(P))
     k = 16
     while len(todo):
@@ -1054,31 +1054,44 @@ def _classify_boundaries(scene, rel_tol: float):
         jc = np.minimum(j, len(P) - 1)
         far_uv = np.any(np.abs(UV[jc] - UV[todo, None, :]) > 0.25 * span[todo, None, :], axis=2)
         other = ((sid[jc] != sid[todo, None]) | far_uv) & (j < len(P))
-        first = np.argmax(other, axis=1)
-        found = other[np.arange(len(todo)), first]
+        # the first three foreign points (the nearest's segments may both lead away from the
+        # point: a corner of the foreign loop where its edge meets the seam)
+        rank = np.argsort(~other, axis=1, kind="stable")[:, :3]
+        r = np.arange(len(todo))[:, None]
+        ok3 = other[r, rank]
+        found = ok3[:, 0]
         has[todo[found]] = True
-        jj[todo[found]] = j[np.arange(len(todo)), first][found]
+        jj3[todo[found]] = np.where(ok3, j[r, rank], -1)[found]
         # no foreign point among them, all of them within reach: look further
         full = j[:, -1] < len(P)
         todo = todo[~found & full]
         if kk == len(P):
             break
         k *= 8
-    # distance to the two segments around the nearest foreign point, allowing for the
+    # distance to the two segments around each of those foreign points, allowing for the
     # segments' own sagitta (a chord of length L turning by theta at its ends bulges L theta / 8),
     # the foreign polyline's and the point's own loop's (a point inside a chord lies off the curve)
     d1, d0 = P[nxt] - P, P - P[prv]
     n0, n1 = np.linalg.norm(d0, axis=1), np.linalg.norm(d1, axis=1)
     cth = np.einsum("ij,ij->i", d0, d1) / np.maximum(n0 * n1, 1e-300)
     bend = np.maximum(n0, n1) * np.arccos(np.clip(np.where((n0 > 0) & (n1 > 0), cth, 1.0), -1.0, 1.0)) / 8.0
-    sag = bend[jj] + np.maximum(bend, np.maximum(bend[prv], bend[nxt]))
-    best = np.full(len(P), np.inf)
-    for nb in (nxt, prv):
-        a, b = P[jj], P[nb[jj]]
-        ab = b - a
-        t = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
-        best = np.minimum(best, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
-    shared = has & (best <= tol + np.minimum(sag, 4.0 * tol))
+    own = np.maximum(bend, np.maximum(bend[prv], bend[nxt]))
+    excess = np.full(len(P), np.inf)  # distance beyond the allowance, best over the candidates
+    jj = np.arange(len(P))
+    for c in range(3):
+        jc = jj3[:, c]
+        okc = jc >= 0
+        jc = np.where(okc, jc, 0)
+        d = np.full(len(P), np.inf)
+        for nb in (nxt, prv):
+            a, b = P[jc], P[nb[jc]]
+            ab = b - a
+            t = np.clip(np.einsum("ij,ij->i", P - a, ab) / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0, 1)
+            d = np.minimum(d, np.linalg.norm(P - (a + t[:, None] * ab), axis=1))
+        ex = np.where(okc, d - tol - np.minimum(bend[jc] + own, 4.0 * tol), np.inf)
+        better = ex < excess
+        excess[better], jj[better] = ex[better], jc[better]
+    shared = has & (excess <= 0.0)
     cosang = np.abs(np.einsum("ij,ij->i", N, N[jj]))
     angle = np.degrees(np.arccos(np.clip(cosang, 0, 1)))
     angle[~shared] = 180.0
