@@ -631,6 +631,12 @@ def project_points(surface, X: np.ndarray, iters: int = 40, groups=None):
     dist : ndarray (N,)
     """
     X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+    return project_points_many([surface], np.zeros(len(X), np.int64), X, iters, groups)
+
+
+def _projection_starts(surface, X: np.ndarray) -> np.ndarray:
+    """Start parameters (N, 2) for `project_points`: the nearest sample of a grid over the
+    domain, rows collapsed to a point (a pole) left out."""
     (u0, u1), (v0, v1) = surface.domain
     nu, nv = surface.shape
     mu = int(np.clip(4 * (nu - surface.degree_u + 1) + 16, 32, 400))
@@ -648,21 +654,52 @@ def project_points(surface, X: np.ndarray, iters: int = 40, groups=None):
     cand = np.nonzero(keep.ravel())[0]
     _, k = cKDTree(G.reshape(-1, 3)[cand]).query(X)
     idx = cand[k]
-    u, v = us[idx // mv].copy(), vs[idx % mv].copy()
-    cu, cv = closed_directions(surface)
-    hu, hv = u1 - u0, v1 - v0
-    groups = np.zeros(len(X), np.int64) if groups is None else np.asarray(groups, np.int64)
-    live = np.ones(len(X), bool)
+    return np.stack([us[idx // mv], vs[idx % mv]], -1)
+
+
+def project_points_many(surfaces: list, sid, X: np.ndarray, iters: int = 40, groups=None, per_point: bool = False):
+    """`project_points` of points X (N, 3) onto surfaces[sid[i]], all surfaces at once: the
+    starts per surface, the Newton steps for every point together through one `SurfacePack`.
+    groups: as for `project_points` (ids across all the points); per_point: each point stops
+    on its own once its step is under 1e-12 of the domain (groups ignored).  Returns uv (N, 2),
+    dist (N,)."""
+    from .nurbs.batch import SurfacePack, _last
+
+    X = np.asarray(X, dtype=np.float64).reshape(-1, 3)
+    sid = np.asarray(sid, np.int64)
+    n = len(X)
+    uv = np.zeros((n, 2))
+    if n == 0:
+        return uv, np.zeros(0)
+    order = np.argsort(sid, kind="stable")
+    cut = np.flatnonzero(np.diff(sid[order])) + 1
+    for rows in np.split(order, cut):
+        uv[rows] = _projection_starts(surfaces[int(sid[rows[0]])], X[rows])
+    used = np.unique(sid)
+    local = np.searchsorted(used, sid)
+    pack = SurfacePack([surfaces[int(i)] for i in used])
+    closed_directions_many([surfaces[int(i)] for i in used])
+    dom = np.array([[*surfaces[int(i)].domain[0], *surfaces[int(i)].domain[1]] for i in used], np.float64)
+    per = np.array([closed_directions(surfaces[int(i)]) for i in used], bool).reshape(-1, 2)
+    lo, hi = dom[local][:, [0, 2]], dom[local][:, [1, 3]]
+    span = hi - lo
+    cl = per[local]
+    groups = np.zeros(n, np.int64) if groups is None else np.asarray(groups, np.int64)
+    # each surface's points are its own group family: groups never span two surfaces
+    gkey = np.unique(np.stack([sid, groups], 1), axis=0, return_inverse=True)[1].ravel()
+    u, v = uv[:, 0].copy(), uv[:, 1].copy()
+    live = np.ones(n, bool)
     for _ in range(iters):
         i = np.nonzero(live)[0]
-        D = surface.derivatives(u[i], v[i], 2)
-        r = D[0, 0] - X[i]
-        Su, Sv = D[1, 0], D[0, 1]
+        D = pack.derivatives(local[i], u[i], v[i], 2)
+        S, Su, Sv = _last(D[0, 0]), _last(D[1, 0]), _last(D[0, 1])
+        Suu, Suv, Svv = _last(D[2, 0]), _last(D[1, 1]), _last(D[0, 2])
+        r = S - X[i]
         fu = np.einsum("ij,ij->i", r, Su)
         fv = np.einsum("ij,ij->i", r, Sv)
-        a = np.einsum("ij,ij->i", Su, Su) + np.einsum("ij,ij->i", r, D[2, 0])
-        b = np.einsum("ij,ij->i", Su, Sv) + np.einsum("ij,ij->i", r, D[1, 1])
-        c = np.einsum("ij,ij->i", Sv, Sv) + np.einsum("ij,ij->i", r, D[0, 2])
+        a = np.einsum("ij,ij->i", Su, Su) + np.einsum("ij,ij->i", r, Suu)
+        b = np.einsum("ij,ij->i", Su, Sv) + np.einsum("ij,ij->i", r, Suv)
+        c = np.einsum("ij,ij->i", Sv, Sv) + np.einsum("ij,ij->i", r, Svv)
         lam = 1e-9 * (np.abs(a) + np.abs(c)) + 1e-300
         a, c = a + lam, c + lam
         det = a * c - b * b
@@ -671,17 +708,18 @@ def project_points(surface, X: np.ndarray, iters: int = 40, groups=None):
         du = np.where(bad, fu / a, (c * fu - b * fv) / det)
         dv = np.where(bad, fv / c, (a * fv - b * fu) / det)
         # no step longer than a quarter of the domain
+        hu, hv = span[i, 0], span[i, 1]
         du = np.clip(du, -0.25 * hu, 0.25 * hu)
         dv = np.clip(dv, -0.25 * hv, 0.25 * hv)
         ui, vi = u[i] - du, v[i] - dv
-        u[i] = u0 + np.mod(ui - u0, hu) if cu else np.clip(ui, u0, u1)
-        v[i] = v0 + np.mod(vi - v0, hv) if cv else np.clip(vi, v0, v1)
+        u[i] = np.where(cl[i, 0], lo[i, 0] + np.mod(ui - lo[i, 0], np.where(hu > 0, hu, 1.0)), np.clip(ui, lo[i, 0], hi[i, 0]))
+        v[i] = np.where(cl[i, 1], lo[i, 1] + np.mod(vi - lo[i, 1], np.where(hv > 0, hv, 1.0)), np.clip(vi, lo[i, 1], hi[i, 1]))
         # a group is done when all its points stepped by under 1e-12 of the domain
         moving = (np.abs(du) > 1e-12 * hu) | (np.abs(dv) > 1e-12 * hv)
-        live[i] = np.isin(groups[i], groups[i][moving])
+        live[i] = moving if per_point else np.isin(gkey[i], gkey[i][moving])
         if not live.any():
             break
-    dist = np.linalg.norm(surface.evaluate(u, v) - X, axis=1)
+    dist = np.linalg.norm(pack.evaluate(local, u, v) - X, axis=1)
     return np.stack([u, v], -1), dist
 
 

@@ -101,7 +101,7 @@ def load_iges(path: str) -> Scene:
         jobs.append((owner, se, loops_segs, colour_chain, default_outer, sense, outward))
 
     def build_face(built, owner: Entity, se: Entity, loops_segs, colour_chain, default_outer=False, sense=None,
-                   outward=None):
+                   outward=None, proj=None):
         """One face: surface entity se (`Builder.surface` gave `built`, or the exception it
         raised) trimmed by loops (lists of Seg); None loops: untrimmed.  sense: whether the
         face's normal agrees with the surface's within its shell (B-rep faces: its loops run
@@ -110,7 +110,7 @@ def load_iges(path: str) -> Scene:
         try:
             if isinstance(built, Exception):
                 raise built
-            s = _trimmed_face(b, se, built, loops_segs, default_outer, sense)
+            s = _trimmed_face(b, se, built, loops_segs, default_outer, sense, proj)
             if outward is not None and bool(outward) == (se.type in ANALYTIC):
                 s = _reversed(s)  # S_u x S_v becomes the face's outward normal
         except Unbuildable as err:
@@ -186,8 +186,9 @@ def load_iges(path: str) -> Scene:
         except (Unbuildable, InputError, ArithmeticError, ValueError, np.linalg.LinAlgError) as err:
             built.append(err)  # raised again in its face's turn
     closed_directions_many([x[0] for x in built if isinstance(x, tuple) and isinstance(x[0], NurbsSurface)])
+    proj = _preproject(b, jobs, built)
     for bt, job in zip(built, jobs):
-        build_face(bt, *job)
+        build_face(bt, *job, proj=proj)
     # unhandled entities, once
     counts = Counter()
     for e in ents.values():
@@ -353,8 +354,10 @@ def _segs_508(b: Builder, le: Entity, se: Entity) -> list:
     return segs
 
 
-def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool, sense=None) -> NurbsSurface:
-    """The NurbsSurface of se with trim loops from the segments (see load_iges)."""
+def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool, sense=None,
+                  proj=None) -> NurbsSurface:
+    """The NurbsSurface of se with trim loops from the segments (see load_iges); proj: the
+    model-space segments' projections onto the surface (`_preproject`), where made already."""
     from ...trim import clamp_uv, fit_loops_to_domain, segment
 
     if built[0] == "analytic":
@@ -387,7 +390,9 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     loops = []
     if default_outer:
         loops.append(rect if rect is not None else np.array([[u0, v0], [u1, v0], [u1, v1], [u0, v1], [u0, v0]]))
-    proj = _projected(b, s, [sg for segs in loops_segs for sg in segs if sg.space == "xyz"])
+    xyz = [sg for segs in loops_segs for sg in segs if sg.space == "xyz"]
+    if proj is None or any(id(sg) not in proj for sg in xyz):
+        proj = _projected(b, s, xyz)
     for segs in loops_segs:
         lp = _loop_points(b, segs, s, uvmap, None, proj)
         if len(lp) >= 4:
@@ -403,6 +408,53 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     s.trim_loops = _nesting_orient(loops)
     P = np.concatenate(loops)
     return segment(s, (P[:, 0].min(), P[:, 0].max(), P[:, 1].min(), P[:, 1].max()))
+
+
+PROJECT_TOL = 1e-5  # model-space boundary samples thinned to this (of the model's size) before projection
+
+
+def _preproject(b: Builder, jobs: list, built: list) -> dict:
+    """Every face's model-space boundary segments projected onto its surface in one call
+    (`trim.project_points_many`, each segment a group of its own), the analytic surfaces sized
+    to their boundaries first (their entries in `built` replaced; a failure stored there, raised
+    again in its face's turn).  Returns id(segment) -> (uv, distances)."""
+    from ...trim import project_points_many
+
+    surfs, segs = [], []
+    for k, (bt, job) in enumerate(zip(built, jobs)):
+        if isinstance(bt, Exception) or job[2] is None:
+            continue
+        se = job[1]
+        xyz = [sg for sgs in job[2] for sg in sgs if sg.space == "xyz"]
+        if bt[0] == "analytic":
+            try:
+                pts = [b.sample(sg.pieces, None) * b.mm for sg in xyz]
+                bt = built[k] = b.analytic(se, np.concatenate(pts) if pts else None)
+            except (Unbuildable, InputError, ArithmeticError, ValueError, np.linalg.LinAlgError) as err:
+                built[k] = err
+                continue
+        if bt[0] == "plane" or not xyz:
+            continue
+        surfs.append(bt[0])
+        segs.append(xyz)
+    if not segs:
+        return {}
+    from ...trim import simplify_loops
+
+    flat = [sg for xyz in segs for sg in xyz]
+    X = [b.sample(sg.pieces, None) * b.mm for sg in flat]
+    # each segment thinned to PROJECT_TOL of the model's size (the samples are to 1e-5 of the
+    # piece's own extent: a small circle's hundreds of points), then projected
+    Xa = np.concatenate(X)
+    tol = PROJECT_TOL * max(float(np.max(np.ptp(Xa, axis=0))), 1e-300)
+    lid = np.repeat(np.arange(len(X)), [len(x) for x in X])
+    keep = simplify_loops(lid, Xa, np.full(len(Xa), tol), Xa, max_len=np.inf, min_points=1)
+    X = np.split(Xa[keep], np.flatnonzero(np.diff(lid[keep])) + 1)
+    owner = np.repeat(np.arange(len(segs)), [len(xyz) for xyz in segs])  # each segment's face
+    sid = np.repeat(owner, [len(x) for x in X])
+    uv, dist = project_points_many(surfs, sid, np.concatenate(X), per_point=True)
+    cut = np.cumsum([len(x) for x in X])[:-1]
+    return {id(sg): r for sg, r in zip(flat, zip(np.split(uv, cut), np.split(dist, cut)))}
 
 
 def _projected(b: Builder, s, segs: list) -> dict:
