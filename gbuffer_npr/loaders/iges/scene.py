@@ -410,14 +410,15 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     return segment(s, (P[:, 0].min(), P[:, 0].max(), P[:, 1].min(), P[:, 1].max()))
 
 
-PROJECT_TOL = 1e-5  # model-space boundary samples thinned to this (of the model's size) before projection
+PROJECT_TOL = 1e-5  # model-space boundary samples thinned to this (of the boundaries' extent) before projection
 
 
 def _preproject(b: Builder, jobs: list, built: list) -> dict:
     """Every face's model-space boundary segments projected onto its surface in one call
-    (`trim.project_points_many`, each segment a group of its own), the analytic surfaces sized
-    to their boundaries first (their entries in `built` replaced; a failure stored there, raised
-    again in its face's turn).  Returns id(segment) -> (uv, distances)."""
+    (`trim.project_points_many`, each point stopping once converged), each segment first thinned
+    to PROJECT_TOL of the extent of all of them; the analytic surfaces sized to their boundaries
+    first (their entries in `built` replaced; a failure stored there, raised again in its face's
+    turn).  Returns id(segment) -> (uv, distances)."""
     from ...trim import project_points_many
 
     surfs, segs = [], []
