@@ -25,13 +25,15 @@ class Builder:
         self.mm = f.mm_per_unit
         self.skipped = Counter()
         self._samples = {}  # (id of a piece, dims, tolerance) -> its points (`presample`)
+        self.floor3 = 0.0  # the least default tolerance of model-space curves (file units)
 
     # ------------------------------------------------------------------ sampling
-    @staticmethod
-    def _tol(pieces, tol, dims):
-        if tol is None:  # 1e-5 of the pieces' extent (`sample_pieces`)
+    def _tol(self, pieces, tol, dims):
+        if tol is None:  # 1e-5 of the pieces' extent (`sample_pieces`); model-space: at least floor3
             P = np.concatenate([p.points for p in pieces])
             tol = 1e-5 * max(float(np.max(np.ptp(P[:, :dims], axis=0))), 1e-300)
+            if dims == 3:
+                tol = max(tol, self.floor3)
         return tol
 
     def presample(self, requests) -> None:

@@ -410,6 +410,7 @@ def _trimmed_face(b: Builder, se: Entity, built, loops_segs, default_outer: bool
     return segment(s, (P[:, 0].min(), P[:, 0].max(), P[:, 1].min(), P[:, 1].max()))
 
 
+FLOOR_TOL = 1e-6  # model-space boundary curves sampled to at least this of their extent (`_presample`)
 PROJECT_TOL = 1e-5  # model-space boundary samples thinned to this (of the boundaries' extent) before projection
 
 
@@ -532,6 +533,12 @@ def _presample(b: Builder, jobs: list) -> None:
                     req += [([p], _uv_tol(sg), 2) for p in sg.pieces]
                 else:
                     req.append((sg.pieces, None, 3))
+    # model-space curves to 1e-6 of all of them together at least: a small circle of a large part
+    # needs no more points than the part's size asks for (its samples are projected one by one)
+    xyz = [p.points[:, :3] for pieces, _, d in req if d == 3 for p in pieces]
+    if xyz:
+        P = np.concatenate(xyz)
+        b.floor3 = FLOOR_TOL * float(np.max(np.ptp(P, axis=0)))
     b.presample(req)
 
 
