@@ -54,11 +54,11 @@ def _open_edges(T: np.ndarray, pid: np.ndarray):
     return e % m, e // m, a[e], b[e]
 
 
-def _apart(mesh, i: np.ndarray, j: np.ndarray) -> np.ndarray:
+def _apart(mesh, ext: np.ndarray, i: np.ndarray, j: np.ndarray) -> np.ndarray:
     """Whether vertices i and j lie on different faces, or on one face at parameters far apart
-    (the two sides of a closed surface's seam: a quarter of the face's parameter extent)."""
+    (the two sides of a closed surface's seam: a quarter of the face's parameter extent, `ext`
+    from `_uv_extent`)."""
     si, sj = mesh.surface[i], mesh.surface[j]
-    ext = _uv_extent(mesh)
     far = np.any(np.abs(mesh.uv[i] - mesh.uv[j]) > 0.25 * ext[si], axis=1)
     return (si != sj) | far
 
@@ -74,7 +74,7 @@ def _uv_extent(mesh) -> np.ndarray:
     return np.where(hi > lo, hi - lo, np.inf)
 
 
-def _snap(mesh, rim: np.ndarray, tol: np.ndarray) -> int:
+def _snap(mesh, ext, rim: np.ndarray, tol: np.ndarray) -> int:
     """Rim vertices of different faces closer than SNAP tol made one (the lowest index's
     position).  Returns how many moved."""
     from scipy.sparse import coo_matrix
@@ -88,7 +88,7 @@ def _snap(mesh, rim: np.ndarray, tol: np.ndarray) -> int:
         return 0
     i, j = pairs[:, 0], pairs[:, 1]
     d = np.linalg.norm(P[i] - P[j], axis=1)
-    ok = (d <= np.minimum(r[i], r[j])) & _apart(mesh, rim[i], rim[j]) & (d > 0)
+    ok = (d <= np.minimum(r[i], r[j])) & _apart(mesh, ext, rim[i], rim[j]) & (d > 0)
     i, j = i[ok], j[ok]
     if len(i) == 0:
         return 0
@@ -101,7 +101,7 @@ def _snap(mesh, rim: np.ndarray, tol: np.ndarray) -> int:
     return len(moved)
 
 
-def _t_junctions(mesh, edges, pid, tol_fn):
+def _t_junctions(mesh, ext, edges, pid, tol_fn):
     """(edge row, rim vertex, t along the edge) of every rim vertex of another face lying within
     REACH tol of an open edge's chord, strictly inside it; one per edge and position."""
     from scipy.spatial import cKDTree
@@ -120,7 +120,7 @@ def _t_junctions(mesh, edges, pid, tol_fn):
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
     row = np.repeat(np.arange(len(a)), cnt)
     v = rim[np.concatenate([np.asarray(x, np.int64) for x in lists if len(x)])]
-    ok = _apart(mesh, v, a[row]) & (pid[v] != pid[a[row]]) & (pid[v] != pid[b[row]])
+    ok = _apart(mesh, ext, v, a[row]) & (pid[v] != pid[a[row]]) & (pid[v] != pid[b[row]])
     row, v = row[ok], v[ok]
     ab = B[row] - A[row]
     w = P[v] - A[row]
@@ -202,18 +202,17 @@ def close_seams(mesh, tol_fn) -> dict:
     if len(edges[0]) == 0:
         return stats
     rim = np.unique(np.r_[edges[2], edges[3]])
-    stats["snapped"] = _snap(mesh, rim, np.asarray(tol_fn(mesh.positions[rim]), float))
-    for _ in range(ROUNDS):
-        T = mesh.triangles.astype(np.int64)
+    ext = _uv_extent(mesh)  # the split vertices' parameters interpolate their edges': inside it
+    stats["snapped"] = _snap(mesh, ext, rim, np.asarray(tol_fn(mesh.positions[rim]), float))
+    for _ in range(ROUNDS + 1):  # the last pass only counts what stays open
         pid = _position_ids(mesh.positions)
-        edges = _open_edges(T, pid)
-        if len(edges[0]) == 0:
+        edges = _open_edges(mesh.triangles.astype(np.int64), pid)
+        if len(edges[0]) == 0 or stats["rounds"] == ROUNDS:
             break
-        row, v, t = _t_junctions(mesh, edges, pid, tol_fn)
+        row, v, t = _t_junctions(mesh, ext, edges, pid, tol_fn)
         if len(row) == 0:
             break
         stats["split"] += _split(mesh, edges, row, v, t)
         stats["rounds"] += 1
-    T = mesh.triangles.astype(np.int64)
-    stats["open_after"] = len(_open_edges(T, _position_ids(mesh.positions))[0])
+    stats["open_after"] = len(edges[0])
     return stats

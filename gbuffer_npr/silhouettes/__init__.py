@@ -192,7 +192,7 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
     if visibility not in ("exact", "gbuffer"):
         raise InputError(f"visibility must be 'exact' or 'gbuffer', not {visibility!r}")
     if visibility == "exact":
-        return _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh)
+        return _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh, trimmed)
     if gbuffer is None:
         from ..gbuffer import render_gbuffer
 
@@ -213,7 +213,7 @@ def geometric_lines(scene, camera=None, size=(1024, 1024), crease_angle: float =
     return curves
 
 
-def _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh=None):
+def _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh=None, trimmed=False):
     """Curves with exact visibility: silhouette points put onto E . n = 0 to rounding, every point
     cast against the surfaces, visibility changes bisected (hlr.exact_visibility)."""
     sn = model.srfnode
@@ -225,7 +225,7 @@ def _exact_curves(scene, cam, size, model, raw, part_of, tess_px, mesh=None):
         for d, u, x in zip(sil, np.split(uv, cut), np.split(xyz, cut)):
             d["uv"], d["xyz"] = u, x
     neighbours = neighbour_pairs(model.boundaries)
-    if any(s.trim_loops is not None for s in scene.surfaces):  # faces meeting along their trims too
+    if trimmed:  # faces meeting along their trims too
         from ..trim import trim_neighbours
 
         neighbours += trim_neighbours(scene)
